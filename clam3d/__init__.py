@@ -1,0 +1,1 @@
+"""3D surface-energy minimiser for drops on fibers (clamshells, gravity, stability)."""

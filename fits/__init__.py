@@ -1,0 +1,1 @@
+"""Sweeps, fitted correlations, reports and the ``fiberdrop`` command line."""
