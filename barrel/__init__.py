@@ -1,0 +1,9 @@
+"""Exact barrels: Carroll's closed form and Young-Laplace shooting for drops on fibers.
+
+Reduced units (fiber radius = surface tension = 1), contact angles in degrees. This package
+imports nothing else of fiberdrop and loads neither numba nor matplotlib.
+"""
+
+from .elliptic import Barrel, from_apex, from_thickness, from_volume, inflection_limit
+
+__all__ = ["Barrel", "from_apex", "from_thickness", "from_volume", "inflection_limit"]

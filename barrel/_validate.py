@@ -1,0 +1,54 @@
+"""Input checks shared by the barrel functions: clear ``ValueError`` messages."""
+
+import numpy as np
+
+
+def as_float_array(name, value):
+    """Return ``value`` as a float64 array, rejecting NaN and inf.
+
+    Parameters
+    ----------
+    name : str
+        Public name of the parameter, used in the error message.
+    value : array_like
+        Input to convert.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number or an array of them, got {value!r}") from None
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        raise ValueError(f"{name} must be finite, got {_first(arr, bad)}")
+    return arr
+
+
+def check_range(name, arr, low=None, high=None, low_open=False, high_open=False, unit=""):
+    """Raise ``ValueError`` naming ``name``, the allowed range and the first offending value."""
+    bad = np.zeros(arr.shape, dtype=bool)
+    if low is not None:
+        bad |= (arr <= low) if low_open else (arr < low)
+    if high is not None:
+        bad |= (arr >= high) if high_open else (arr > high)
+    if bad.any():
+        left = "(" if low_open else "["
+        right = ")" if high_open else "]"
+        lo = "-inf" if low is None else f"{low:g}"
+        hi = "inf" if high is None else f"{high:g}"
+        raise ValueError(
+            f"{name} must be in {left}{lo}, {hi}{right}{unit}, got {_first(arr, bad)}"
+        )
+    return arr
+
+
+def _first(arr, bad):
+    """Describe the first offending entry of ``arr`` (index shown for arrays)."""
+    if arr.ndim == 0:
+        return f"{arr.item()!r}"
+    idx = tuple(int(i) for i in np.argwhere(bad)[0])
+    return f"{arr[idx].item()!r} at index {idx if len(idx) > 1 else idx[0]}"
+
+
+def scalar_or_array(arr):
+    """Python float for 0-d results, the array itself otherwise."""
+    return float(arr) if np.ndim(arr) == 0 else arr
