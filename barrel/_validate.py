@@ -32,7 +32,7 @@ def check_range(name, arr, low=None, high=None, low_open=False, high_open=False,
         bad |= (arr >= high) if high_open else (arr > high)
     if bad.any():
         left = "(" if low_open else "["
-        right = ")" if high_open else "]"
+        right = ")" if (high_open or high is None) else "]"
         lo = "-inf" if low is None else f"{low:g}"
         hi = "inf" if high is None else f"{high:g}"
         raise ValueError(

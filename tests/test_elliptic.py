@@ -153,13 +153,13 @@ def test_inflection_limit_is_where_a_n_equals_one():
 @pytest.mark.parametrize(
     "call, match",
     [
-        (lambda: barrel.from_apex(1.0, 30.0), r"n must be in \(1, inf\], got 1.0"),
+        (lambda: barrel.from_apex(1.0, 30.0), r"n must be in \(1, inf\), got 1.0"),
         (lambda: barrel.from_apex(np.array([2.0, 0.5]), 30.0), r"n .* got 0.5 at index 1"),
         (lambda: barrel.from_apex(np.nan, 30.0), "n must be finite"),
         (lambda: barrel.from_apex(2.0, np.inf), "contact_angle must be finite"),
         (lambda: barrel.from_apex(2.0, 180.0), r"contact_angle must be in \[0, 180\) deg"),
         (lambda: barrel.from_apex(2.0, -1.0), r"contact_angle must be in \[0, 180\) deg"),
-        (lambda: barrel.from_volume(0.0, 30.0), r"volume must be in \(0, inf\]"),
+        (lambda: barrel.from_volume(0.0, 30.0), r"volume must be in \(0, inf\)"),
         (lambda: barrel.from_volume(-3.0, 30.0), "volume"),
         (lambda: barrel.from_volume("abc", 30.0), "volume must be a real number"),
         (lambda: barrel.inflection_limit(90.0), r"contact_angle must be in \(0, 90\) deg"),
