@@ -176,3 +176,288 @@ def revolve(x, r, edge_length):
     if np.sum(np.einsum("ij,ij->i", c, radial) * rk.max()) < 0:
         faces = faces[:, ::-1].copy()
     return Mesh.from_faces(vertices, faces)
+
+
+# Mesh upkeep. Edge-length band relative to the target h: split above, collapse below.
+SPLIT_ABOVE = 1.6
+COLLAPSE_BELOW = 0.5
+# Tangential smoothing: relaxation factor and sweeps per upkeep call.
+SMOOTH_FACTOR = 0.5
+SMOOTH_SWEEPS = 3
+
+
+def _face_normals(vertices, faces):
+    p = vertices[faces]
+    return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+
+
+def _vertex_normals(vertices, faces):
+    c = _face_normals(vertices, faces)
+    n = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(n, faces[:, k], c)
+    return n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+
+
+def _wrap(d):
+    return (d + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _on_cylinder(x, phi):
+    return np.column_stack([x, np.cos(phi), np.sin(phi)])
+
+
+def smooth(mesh, factor=SMOOTH_FACTOR, sweeps=SMOOTH_SWEEPS):
+    """Tangential umbrella smoothing.
+
+    Free vertices move toward the mean of their neighbours within their tangent plane; contact
+    vertices slide along the contact line toward the midpoint of their two contact neighbours and
+    stay exactly on the cylinder. The surface moves only at second order in the displacement.
+    """
+    v = mesh.vertices.copy()
+    edges = mesh.edges()
+    n = len(v)
+    deg = np.bincount(edges.ravel(), minlength=n).astype(float)
+    c = np.flatnonzero(mesh.on_fiber)
+    e = mesh.contact_edges
+    nxt = np.empty(n, dtype=np.int64)
+    prv = np.empty(n, dtype=np.int64)
+    nxt[e[:, 0]] = e[:, 1]
+    prv[e[:, 1]] = e[:, 0]
+    free = ~mesh.on_fiber
+    for _ in range(sweeps):
+        acc = np.zeros_like(v)
+        np.add.at(acc, edges[:, 0], v[edges[:, 1]])
+        np.add.at(acc, edges[:, 1], v[edges[:, 0]])
+        d = acc / deg[:, None] - v
+        nrm = _vertex_normals(v, mesh.faces)
+        d -= np.einsum("ij,ij->i", d, nrm)[:, None] * nrm
+        v[free] += factor * d[free]
+        x = v[:, 0]
+        phi = np.arctan2(v[:, 2], v[:, 1])
+        tx = x[nxt[c]] - x[prv[c]]
+        tphi = _wrap(phi[nxt[c]] - phi[prv[c]])
+        norm = np.hypot(tx, tphi)
+        tx, tphi = tx / norm, tphi / norm
+        mx = 0.5 * (x[nxt[c]] + x[prv[c]]) - x[c]
+        mphi = _wrap(phi[prv[c]] + 0.5 * _wrap(phi[nxt[c]] - phi[prv[c]]) - phi[c])
+        along = factor * (mx * tx + mphi * tphi)
+        v[c] = _on_cylinder(x[c] + along * tx, phi[c] + along * tphi)
+    return mesh.with_vertices(v)
+
+
+def _edge_faces(faces):
+    """Map directed edge (i, j) -> (face index, third vertex)."""
+    out = {}
+    for f, (a, b, c) in enumerate(faces.tolist()):
+        out[(a, b)] = (f, c)
+        out[(b, c)] = (f, a)
+        out[(c, a)] = (f, b)
+    return out
+
+
+def _interior_pairs(faces):
+    """Interior edges as rows (a, b, f1, c1, f2, c2): faces f1 = (a, b, c1), f2 = (b, a, c2)."""
+    m = len(faces)
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    third = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
+    owner = np.tile(np.arange(m), 3)
+    key = directed[:, 0] * (faces.max() + 1) + directed[:, 1]
+    rkey = directed[:, 1] * (faces.max() + 1) + directed[:, 0]
+    order = np.argsort(key)
+    pos = np.searchsorted(key[order], rkey)
+    pos = np.minimum(pos, len(key) - 1)
+    match = order[pos]
+    has = (key[match] == rkey) & (directed[:, 0] < directed[:, 1])
+    k = np.flatnonzero(has)
+    j = match[k]
+    return np.column_stack([directed[k, 0], directed[k, 1], owner[k], third[k], owner[j],
+                            third[j]])
+
+
+def _opposite_angles(v, a, b, c):
+    """Angle at c of the triangles (a, b, c), vectorised."""
+    u, w = v[a] - v[c], v[b] - v[c]
+    return np.arctan2(np.linalg.norm(np.cross(u, w), axis=1), np.einsum("ij,ij->i", u, w))
+
+
+def flip_edges(mesh, max_passes=5):
+    """Delaunay edge flips: flip an interior edge when its two opposite angles sum above pi.
+
+    Never creates an edge between two contact vertices (it would cut across the fiber) or a
+    duplicate edge, and never turns a face over.
+    """
+    faces = mesh.faces.copy()
+    v = mesh.vertices
+    on = mesh.on_fiber
+    for _ in range(max_passes):
+        pairs = _interior_pairs(faces)
+        a, b, f1, c1, f2, c2 = pairs.T
+        total = _opposite_angles(v, a, b, c1) + _opposite_angles(v, a, b, c2)
+        cand = np.flatnonzero((total > np.pi + 1e-9) & ~(on[c1] & on[c2]))
+        if len(cand) == 0:
+            break
+        edge_set = {tuple(q) for q in unique_edges(faces).tolist()}
+        touched = set()
+        flips = 0
+        for a, b, f1, c1, f2, c2 in pairs[cand[np.argsort(-total[cand])]].tolist():
+            if f1 in touched or f2 in touched:
+                continue
+            if (min(c1, c2), max(c1, c2)) in edge_set:
+                continue
+            new1, new2 = (a, c2, c1), (c2, b, c1)
+            old_n = np.cross(v[b] - v[a], v[c1] - v[a]) + np.cross(v[a] - v[b], v[c2] - v[b])
+            if (np.dot(np.cross(v[new1[1]] - v[new1[0]], v[new1[2]] - v[new1[0]]), old_n) <= 0
+                    or np.dot(np.cross(v[new2[1]] - v[new2[0]], v[new2[2]] - v[new2[0]]),
+                              old_n) <= 0):
+                continue
+            faces[f1] = new1
+            faces[f2] = new2
+            touched.update((f1, f2))
+            edge_set.discard((a, b))
+            edge_set.add((min(c1, c2), max(c1, c2)))
+            flips += 1
+        if flips == 0:
+            break
+    return Mesh(v, faces, mesh.contact_edges, on)
+
+
+def split_long_edges(mesh, edge_length, above=SPLIT_ABOVE):
+    """Split every edge longer than above * edge_length at its midpoint (one pass, disjoint faces).
+
+    A contact edge's midpoint is taken in (x, phi) so that the new vertex lies on the fiber.
+    """
+    v = mesh.vertices
+    faces = mesh.faces.tolist()
+    emap = _edge_faces(mesh.faces)
+    e = mesh.edges()
+    length = np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
+    order = np.argsort(-length)
+    new_v = [row for row in v]
+    on = list(mesh.on_fiber)
+    touched = set()
+    removed = set()
+    for k in order:
+        if length[k] <= above * edge_length:
+            break
+        a, b = (int(q) for q in e[k])
+        sides = [s for s in ((a, b), (b, a)) if s in emap]
+        fs = [emap[s][0] for s in sides]
+        if any(f in touched for f in fs):
+            continue
+        w = len(new_v)
+        if len(sides) == 1:
+            pa, pb = v[a], v[b]
+            phi_a = np.arctan2(pa[2], pa[1])
+            phi_m = phi_a + 0.5 * _wrap(np.arctan2(pb[2], pb[1]) - phi_a)
+            new_v.append(_on_cylinder([0.5 * (pa[0] + pb[0])], [phi_m])[0])
+            on.append(True)
+        else:
+            new_v.append(0.5 * (v[a] + v[b]))
+            on.append(False)
+        for (i, j), f in zip(sides, fs):
+            third = emap[(i, j)][1]
+            removed.add(f)
+            touched.add(f)
+            faces.append([i, w, third])
+            faces.append([w, j, third])
+    if not removed:
+        return mesh
+    faces = [fc for f, fc in enumerate(faces) if f not in removed]
+    return Mesh.from_faces(np.array(new_v), np.array(faces, dtype=np.int64))
+
+
+def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
+    """Collapse edges shorter than below * edge_length (one pass, disjoint neighbourhoods).
+
+    An edge is collapsed only if the link condition holds (the two ends share exactly the
+    neighbours of the faces on the edge), it is not an interior edge joining two contact
+    vertices, and no face turns over. A contact vertex keeps the merged vertex on the fiber.
+    """
+    v = mesh.vertices.copy()
+    faces = mesh.faces.copy()
+    on = mesh.on_fiber
+    e = mesh.edges()
+    length = np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
+    short = np.flatnonzero(length < below * edge_length)
+    if len(short) == 0:
+        return mesh
+    emap = _edge_faces(faces)
+    neighbours = [set() for _ in range(len(v))]
+    for a, b in e.tolist():
+        neighbours[a].add(b)
+        neighbours[b].add(a)
+    vertex_faces = [[] for _ in range(len(v))]
+    for f, tri in enumerate(faces.tolist()):
+        for q in tri:
+            vertex_faces[q].append(f)
+    alive = np.ones(len(faces), dtype=bool)
+    locked = set()
+    merged = np.arange(len(v))
+    for k in short[np.argsort(length[short])]:
+        a, b = (int(q) for q in e[k])
+        if a in locked or b in locked:
+            continue
+        boundary = ((a, b) in emap) != ((b, a) in emap)
+        if on[a] and on[b] and not boundary:
+            continue
+        opposite = {emap[s][1] for s in ((a, b), (b, a)) if s in emap}
+        if neighbours[a] & neighbours[b] != opposite:
+            continue
+        if boundary:
+            phi_a = np.arctan2(v[a, 2], v[a, 1])
+            phi_m = phi_a + 0.5 * _wrap(np.arctan2(v[b, 2], v[b, 1]) - phi_a)
+            target = _on_cylinder([0.5 * (v[a, 0] + v[b, 0])], [phi_m])[0]
+        elif on[a]:
+            target = v[a]
+        elif on[b]:
+            target = v[b]
+        else:
+            target = 0.5 * (v[a] + v[b])
+        drop = {emap[s][0] for s in ((a, b), (b, a)) if s in emap}
+        ok = True
+        changed = []
+        for f in set(vertex_faces[a]) | set(vertex_faces[b]):
+            if f in drop:
+                continue
+            tri = faces[f].copy()
+            before = np.cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
+            p = v[tri].copy()
+            p[(tri == a) | (tri == b)] = target
+            after = np.cross(p[1] - p[0], p[2] - p[0])
+            if np.dot(before, after) <= 0.0:
+                ok = False
+                break
+            changed.append(f)
+        if not ok:
+            continue
+        v[a] = target
+        for f in changed:
+            faces[f][faces[f] == b] = a
+        for f in drop:
+            alive[f] = False
+        merged[b] = a
+        locked.update(neighbours[a] | neighbours[b] | {a, b})
+    faces = faces[alive]
+    used = np.unique(faces)
+    index = -np.ones(len(v), dtype=np.int64)
+    index[used] = np.arange(len(used))
+    return Mesh.from_faces(v[used], index[faces])
+
+
+def upkeep(mesh, edge_length):
+    """One round of mesh upkeep: edge-length band (split long, collapse short), Delaunay flips,
+    tangential smoothing, and flips again.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    edge_length : float
+        Target edge length h [fiber radii]; edges are kept within
+        [COLLAPSE_BELOW h, SPLIT_ABOVE h].
+    """
+    mesh = split_long_edges(mesh, edge_length)
+    mesh = collapse_short_edges(mesh, edge_length)
+    mesh = flip_edges(mesh)
+    mesh = smooth(mesh)
+    return flip_edges(mesh)

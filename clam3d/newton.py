@@ -1,0 +1,340 @@
+"""Volume-constrained minimiser: projected gradient steps, then Newton on normal motion.
+
+Degrees of freedom. Each vertex moves along one direction d_i fixed for a Newton round (the
+*frame*): a free vertex along its unit vertex normal, a contact vertex on the cylinder along the
+in-surface conormal nu = (nu_x, nu_phi) of the contact line (perpendicular to it in the unrolled
+(x, phi) plane), i.e. X(s) = (x + s nu_x, cos(phi + s nu_phi), sin(phi + s nu_phi)). Tangential
+motion changes the energy only at high order and would make the Hessian nearly singular; the mesh
+upkeep (clam3d.mesh) looks after it between rounds.
+
+KKT system for L = E - p V at fixed V = V0, in frame coordinates t:
+    [H   -b] [dt]   [-g      ]
+    [b^T  0] [dp] = [V0 - V  ],   g = dL/dt, b = dV/dt, H = d^2 L / dt^2,
+solved by one sparse LU of H and its Schur complement. H is assembled from the complex-step
+per-face Hessians (clam3d._kernels), the contact-line term, and the curvature of the contact
+vertices' path on the cylinder.
+
+Residual (the stopping test): max over vertices of |g_i| / a_i (a_i: one third of the adjacent
+face area), a pressure-like quantity [gamma / r]: the pointwise mismatch of 2H - p on free vertices
+and of the force balance (the discrete Young condition) on contact vertices; together with the
+volume mismatch |V - V0| / A_LV.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from . import _kernels
+from .mesh import Mesh, upkeep
+
+# Displacement cap of one step, in edge lengths: keeps triangles from folding on a far start.
+STEP_CAP = 0.4
+# Explicit projected-gradient step, in h^2 (the stability limit of discrete mean-curvature flow).
+GRADIENT_DT = 0.1
+# Newton rounds converge first to this looser residual before mesh upkeep.
+ROUND_TOL = 1e-4
+# Tangential-upkeep rounds before the final Newton convergence.
+UPKEEP_ROUNDS = 2
+# Step halvings tried when a step folds a triangle or raises the residual.
+MAX_HALVINGS = 8
+
+
+@dataclass(frozen=True)
+class Minimum:
+    """What the minimiser reached.
+
+    Attributes
+    ----------
+    mesh : Mesh
+    pressure : float
+        Lagrange multiplier of the volume constraint, the Laplace pressure [gamma / r].
+    converged : bool
+    residual : float
+        Final KKT residual (see module docstring) [gamma / r].
+    gradient_steps, newton_steps : int
+    newton_residuals : tuple of float
+        Residual after each Newton step, in order.
+    reason : str
+        Why it stopped.
+    wall_time : float [s]
+    """
+
+    mesh: Mesh
+    pressure: float
+    converged: bool
+    residual: float
+    gradient_steps: int
+    newton_steps: int
+    newton_residuals: tuple
+    reason: str
+    wall_time: float
+
+
+@dataclass
+class _State:
+    mesh: Mesh
+    pressure: float
+    gradient_steps: int = 0
+    newton_steps: int = 0
+    residuals: list = field(default_factory=list)
+
+
+def _wrap(d):
+    return (d + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def frame(mesh):
+    """Motion directions of the vertices.
+
+    Returns
+    -------
+    dirs : (n, 3) float64
+        Unit displacement direction of each vertex (vertex normal; for contact vertices the
+        tangent of their path on the cylinder).
+    conormal : (n, 2) float64
+        (nu_x, nu_phi) of contact vertices (zero elsewhere).
+    areas : (n,) float64
+        Vertex areas (a third of the adjacent faces).
+    """
+    n = len(mesh.vertices)
+    normals = np.empty((n, 3))
+    areas = np.empty(n)
+    _kernels.vertex_normals(mesh.vertices, mesh.faces, normals, areas)
+    conormal = np.zeros((n, 2))
+    e = mesh.contact_edges
+    x = mesh.vertices[:, 0]
+    phi = mesh.phi
+    nxt = np.empty(n, dtype=np.int64)
+    prv = np.empty(n, dtype=np.int64)
+    nxt[e[:, 0]] = e[:, 1]
+    prv[e[:, 1]] = e[:, 0]
+    c = np.flatnonzero(mesh.on_fiber)
+    tx = x[nxt[c]] - x[prv[c]]
+    tphi = _wrap(phi[nxt[c]] - phi[prv[c]])
+    norm = np.hypot(tx, tphi)
+    # Perpendicular to the contact line, pointing to the liquid side's outside: the faces'
+    # orientation runs the boundary with the liquid on the left in the (x, phi) plane, so
+    # (t_phi, -t_x) points away from the liquid.
+    conormal[c, 0] = tphi / norm
+    conormal[c, 1] = -tx / norm
+    dirs = normals
+    dirs[c, 0] = conormal[c, 0]
+    dirs[c, 1] = -np.sin(phi[c]) * conormal[c, 1]
+    dirs[c, 2] = np.cos(phi[c]) * conormal[c, 1]
+    return dirs, conormal, areas
+
+
+def displace(mesh, dirs, conormal, t):
+    """Move every vertex by t (n,) along its frame direction; contact vertices stay on the fiber;
+    free vertices are kept outside the fiber (radial projection onto r = 1)."""
+    v = mesh.vertices + t[:, None] * dirs
+    c = mesh.on_fiber
+    phi = mesh.phi[c] + t[c] * conormal[c, 1]
+    v[c, 0] = mesh.vertices[c, 0] + t[c] * conormal[c, 0]
+    v[c, 1] = np.cos(phi)
+    v[c, 2] = np.sin(phi)
+    rho = np.hypot(v[:, 1], v[:, 2])
+    inside = rho < 1.0
+    if np.any(inside):
+        v[inside, 1:] /= rho[inside, None]
+    return mesh.with_vertices(v)
+
+
+def reduced_gradient(mesh, energy, pressure, dirs, conormal):
+    """g = dL/dt (n,) and b = dV/dt (n,) in frame coordinates, and the 3D surface gradient."""
+    grad3, grad_v, grad_x, grad_phi = energy.gradients(mesh, pressure)
+    g = np.einsum("ij,ij->i", grad3, dirs)
+    g += grad_x * conormal[:, 0] + grad_phi * conormal[:, 1]
+    b = np.einsum("ij,ij->i", grad_v, dirs)
+    return g, b, grad3
+
+
+def reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3):
+    """H = d^2 L / dt^2 (n, n) sparse CSC in frame coordinates."""
+    n = len(mesh.vertices)
+    faces = mesh.faces
+    gx, gy, gz = (float(c) for c in energy.gravity)
+    blocks = np.empty((len(faces), 3, 3))
+    _kernels.face_hessian_reduced(mesh.vertices, faces, dirs, 1.0, -pressure, energy.bond,
+                                  gx, gy, gz, blocks)
+    rows = [np.repeat(faces, 3, axis=1).ravel()]
+    cols = [np.tile(faces, (1, 3)).ravel()]
+    vals = [blocks.ravel()]
+    # Curvature of a contact vertex's path on the cylinder: d^2X/ds^2 = -(0, cos phi, sin phi) nu_phi^2.
+    c = np.flatnonzero(mesh.on_fiber)
+    phi = mesh.phi[c]
+    curv = -(grad3[c, 1] * np.cos(phi) + grad3[c, 2] * np.sin(phi)) * conormal[c, 1] ** 2
+    rows.append(c)
+    cols.append(c)
+    vals.append(curv)
+    # Wetting term w (x_i + x_j)(phi_j - phi_i)/2 per edge: bilinear, d2/dx_i dphi_i = -w/2,
+    # d2/dx_i dphi_j = w/2, d2/dx_j dphi_i = -w/2, d2/dx_j dphi_j = w/2.
+    e = mesh.contact_edges
+    i, j = e[:, 0], e[:, 1]
+    w = energy.wetting
+    nx, nphi = conormal[:, 0], conormal[:, 1]
+    hij = 0.5 * w * (nx[i] * nphi[j] - nphi[i] * nx[j])
+    rows += [i, j, i, j]
+    cols += [i, j, j, i]
+    vals += [-w * nx[i] * nphi[i], w * nx[j] * nphi[j], hij, hij]
+    h = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(n, n))
+    return h.tocsc()
+
+
+def _residual(mesh, energy, volume, pressure, dirs, conormal, areas):
+    g, b, grad3 = reduced_gradient(mesh, energy, pressure, dirs, conormal)
+    terms = energy.terms(mesh)
+    res = max(np.abs(g / areas).max(), abs(terms["volume"] - volume) / terms["area_lv"])
+    return res, g, b, grad3, terms
+
+
+def _best_pressure(mesh, energy, dirs, conormal, areas):
+    """Least-squares multiplier: p minimising sum (g_E - p b)^2 / a."""
+    g, b, _ = reduced_gradient(mesh, energy, 0.0, dirs, conormal)
+    return float(np.sum(g * b / areas) / np.sum(b * b / areas))
+
+
+def _folds(old, new):
+    """True if any face turned over (its normal reversed) between two meshes."""
+    po = old.vertices[old.faces]
+    pn = new.vertices[new.faces]
+    co = np.cross(po[:, 1] - po[:, 0], po[:, 2] - po[:, 0])
+    cn = np.cross(pn[:, 1] - pn[:, 0], pn[:, 2] - pn[:, 0])
+    return bool(np.any(np.einsum("ij,ij->i", co, cn) <= 0.0))
+
+
+def _gradient_phase(state, energy, volume, edge_length, max_steps, switch_tol):
+    """Projected (volume-constrained) gradient flow with a mass-lumped metric."""
+    for _ in range(max_steps):
+        dirs, conormal, areas = frame(state.mesh)
+        p = _best_pressure(state.mesh, energy, dirs, conormal, areas)
+        res, g, b, _, terms = _residual(state.mesh, energy, volume, p, dirs, conormal, areas)
+        state.pressure = p
+        if res <= switch_tol:
+            return
+        velocity = -g / areas
+        dt = GRADIENT_DT * edge_length**2
+        cap = STEP_CAP * edge_length / max(np.abs(velocity).max() * dt, 1e-300)
+        t = velocity * dt * min(1.0, cap)
+        # restore the volume to first order along the a^-1-weighted volume gradient
+        t += (volume - terms["volume"] - b @ t) / np.sum(b * b / areas) * b / areas
+        new = displace(state.mesh, dirs, conormal, t)
+        if _folds(state.mesh, new):
+            return
+        state.mesh = new
+        state.gradient_steps += 1
+
+
+def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
+    """Newton steps in one frozen frame until the residual is <= tol. Returns (residual, status)."""
+    dirs, conormal, areas = frame(state.mesh)
+    res, g, b, grad3, terms = _residual(state.mesh, energy, volume, state.pressure, dirs,
+                                        conormal, areas)
+    while res > tol:
+        if state.newton_steps >= max_steps:
+            return res, "newton step limit"
+        if time.perf_counter() > deadline:
+            return res, "time limit"
+        h = reduced_hessian(state.mesh, energy, state.pressure, dirs, conormal, grad3)
+        try:
+            lu = splu(h)
+        except RuntimeError:
+            return res, "singular Hessian"
+        y = lu.solve(b)
+        z = lu.solve(-g)
+        dv = volume - terms["volume"]
+        # H dt - b dp = -g, b.dt = dv  ->  dt = z + dp y, dp = (dv - b.z) / (b.y)
+        dp = (dv - b @ z) / (b @ y)
+        dt = z + dp * y
+        if not np.all(np.isfinite(dt)):
+            return res, "non-finite Newton step"
+        big = np.abs(dt).max()
+        scale = min(1.0, STEP_CAP * edge_length / big) if big > 0 else 1.0
+        accepted = False
+        for _ in range(MAX_HALVINGS):
+            trial = state.mesh.with_vertices(state.mesh.vertices)
+            trial = displace(trial, dirs, conormal, scale * dt)
+            # displacements are measured from the frame origin: rebuild from the current mesh
+            if not _folds(state.mesh, trial):
+                p_new = state.pressure + scale * dp
+                r_new, g_new, b_new, g3_new, t_new = _residual(trial, energy, volume, p_new,
+                                                               dirs, conormal, areas)
+                if np.isfinite(r_new) and (r_new < res or scale < 1.0 / 16):
+                    accepted = True
+                    break
+            scale *= 0.5
+        if not accepted:
+            return res, "line search failed"
+        # The frame directions stay fixed; moving the frame origin with the mesh keeps dt small.
+        state.mesh, state.pressure = trial, p_new
+        res, g, b, grad3, terms = r_new, g_new, b_new, g3_new, t_new
+        state.newton_steps += 1
+        state.residuals.append(float(res))
+    return res, "converged"
+
+
+def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=20,
+             max_newton_steps=100, max_time=600.0, upkeep_rounds=UPKEEP_ROUNDS):
+    """Minimise E at fixed volume from a starting mesh.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Starting surface (need not be an equilibrium).
+    energy : clam3d.energy.Energy
+    volume : float
+        Target volume V0 [r^3].
+    edge_length : float
+        Target edge length h of the mesh upkeep [r].
+    tol : float
+        KKT residual to stop at [gamma / r].
+    max_gradient_steps, max_newton_steps : int
+        Iteration budgets (Newton steps counted over all rounds).
+    max_time : float
+        Wall-time budget [s].
+    upkeep_rounds : int
+        Newton rounds to ROUND_TOL each followed by mesh upkeep, before the final convergence.
+
+    Returns
+    -------
+    Minimum
+    """
+    start = time.perf_counter()
+    deadline = start + max_time
+    state = _State(mesh=mesh, pressure=0.0)
+    _gradient_phase(state, energy, volume, edge_length, max_gradient_steps, switch_tol=1e-2)
+    if state.gradient_steps == 0:
+        dirs, conormal, areas = frame(state.mesh)
+        state.pressure = _best_pressure(state.mesh, energy, dirs, conormal, areas)
+    status = "converged"
+    for _ in range(upkeep_rounds):
+        res, status = _newton_round(state, energy, volume, edge_length, max(tol, ROUND_TOL),
+                                    max_newton_steps, deadline)
+        if status != "converged":
+            break
+        state.mesh = upkeep(state.mesh, edge_length)
+    if status == "converged":
+        # Re-frame until the residual in a fresh frame is below tol (the frame moves a little).
+        for _ in range(5):
+            res, status = _newton_round(state, energy, volume, edge_length, tol,
+                                        max_newton_steps, deadline)
+            if status != "converged":
+                break
+            dirs, conormal, areas = frame(state.mesh)
+            res = _residual(state.mesh, energy, volume, state.pressure, dirs, conormal,
+                            areas)[0]
+            if res <= tol:
+                break
+    dirs, conormal, areas = frame(state.mesh)
+    res = _residual(state.mesh, energy, volume, state.pressure, dirs, conormal, areas)[0]
+    converged = bool(np.isfinite(res) and res <= tol)
+    if not converged and status == "converged":
+        status = "residual above tol after re-framing"
+    return Minimum(mesh=state.mesh, pressure=float(state.pressure), converged=converged,
+                   residual=float(res), gradient_steps=state.gradient_steps,
+                   newton_steps=state.newton_steps, newton_residuals=tuple(state.residuals),
+                   reason=status, wall_time=time.perf_counter() - start)
