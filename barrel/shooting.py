@@ -169,9 +169,9 @@ def shoot(n, contact_angle, rtol=1e-10, pressure_guess=None):
 
     Near theta = 0 and 180 deg the meridian meets the fiber almost tangentially and the
     crossing r = 1 is ill-conditioned (a residual delta moves it by ~ sqrt(delta)). Wherever
-    sin(theta) < TANGENT_RATIO |p - cos(theta)|, the quantities are therefore read on the converged shot
-    at the crossing phi = theta instead, whose slope is p - cos(theta); ``radius_residual``
-    then reports how far from r = 1 that point is.
+    sin(theta) < TANGENT_RATIO |p - cos(theta)|, the quantities are therefore read on the
+    converged shot at the crossing phi = theta instead, whose slope is p - cos(theta);
+    ``radius_residual`` then reports how far from r = 1 that point is.
 
     References
     ----------
