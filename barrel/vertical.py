@@ -219,7 +219,7 @@ def sliding_volume(advancing_angle, receding_angle, bond):
     Parameters
     ----------
     advancing_angle : array_like
-        Advancing contact angle theta_a [deg], in [0, 180).
+        Advancing contact angle theta_a [deg], in (0, 180).
     receding_angle : array_like
         Receding contact angle theta_r [deg], in [0, advancing_angle].
     bond : array_like
@@ -250,7 +250,8 @@ def vertical_barrel(volume, advancing_angle, receding_angle, bond, rtol=1e-10):
     volume : array_like
         Reduced volume V_R = V / r^3 [-], > 0.
     advancing_angle : array_like
-        Advancing contact angle [deg], in [0, 180).
+        Advancing contact angle [deg], in (0, 180) (at 0 the bottom contact line would
+        leave the fiber tangentially; use ``barrel.from_volume`` for that Bo = 0 barrel).
     receding_angle : array_like
         Receding contact angle [deg], in [0, advancing_angle].
     bond : array_like
@@ -270,7 +271,8 @@ def vertical_barrel(volume, advancing_angle, receding_angle, bond, rtol=1e-10):
         If Bo V_R > 2 pi (cos theta_r - cos theta_a) (for arrays: at the first such entry):
         no static shape exists.
     ValueError
-        For NaN or inf, volume <= 0, angles outside [0, 180), receding > advancing, bond < 0.
+        For NaN or inf, volume <= 0, advancing angle outside (0, 180), receding angle outside
+        [0, 180), receding > advancing, bond < 0.
 
     Notes
     -----
@@ -325,9 +327,13 @@ def vertical_barrel(volume, advancing_angle, receding_angle, bond, rtol=1e-10):
 
 
 def _check_angles_bond(advancing_angle, receding_angle, bond):
-    """Validate the hysteresis range [deg] and the Bond number; return float arrays."""
+    """Validate the hysteresis range [deg] and the Bond number; return float arrays.
+
+    The advancing angle must be > 0: at 0 the bottom contact line would leave the fiber
+    tangentially and the shot could not start (and without hysteresis the drop slides anyway).
+    """
     adv = check_range("advancing_angle", as_float_array("advancing_angle", advancing_angle),
-                      low=0.0, high=180.0, high_open=True, unit=" deg")
+                      low=0.0, high=180.0, low_open=True, high_open=True, unit=" deg")
     rec = check_range("receding_angle", as_float_array("receding_angle", receding_angle),
                       low=0.0, high=180.0, high_open=True, unit=" deg")
     bond = check_range("bond", as_float_array("bond", bond), low=0.0)

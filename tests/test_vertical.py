@@ -93,6 +93,7 @@ def test_slides_beyond_sliding_volume():
     (0.01, 60.0, 30.0, 0.9),       # Bo ~ 200
     (50.0, 10.0, 0.0, 0.999),      # top contact nearly tangent (top angle ~ 0.3 deg)
     (20.0, 179.0, 178.0, 0.9),     # near-180 deg angles at both ends
+    (10.0, 0.5, 0.0, 0.9),         # bottom nearly tangent to the fiber
 ])
 def test_hard_cases(vol, adv, rec, load):
     # bond = load x the largest the hysteresis holds at this volume.
@@ -132,7 +133,8 @@ def test_broadcasting_and_fields():
 @pytest.mark.parametrize("args, words", [
     ((0.0, 40.0, 20.0, 0.01), ["volume", "(0, inf)"]),
     ((10.0, 40.0, 50.0, 0.01), ["receding_angle", "advancing_angle", "50.0"]),
-    ((10.0, 180.0, 20.0, 0.01), ["advancing_angle", "[0, 180)"]),
+    ((10.0, 180.0, 20.0, 0.01), ["advancing_angle", "(0, 180)"]),
+    ((10.0, 0.0, 0.0, 0.0), ["advancing_angle", "(0, 180)"]),
     ((10.0, 40.0, -1.0, 0.01), ["receding_angle", "[0, 180)"]),
     ((10.0, 40.0, 20.0, -0.01), ["bond", "[0, inf)"]),
     ((float("nan"), 40.0, 20.0, 0.01), ["volume", "finite"]),
