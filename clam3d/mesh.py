@@ -461,3 +461,42 @@ def upkeep(mesh, edge_length):
     mesh = flip_edges(mesh)
     mesh = smooth(mesh)
     return flip_edges(mesh)
+
+
+def subdivide(mesh):
+    """Split every face into four at its edge midpoints (edge length h -> h / 2).
+
+    An interior midpoint is lifted toward the surface with the end normals (a circular-arc
+    estimate, sagitta (n_a - n_b).(p_a - p_b) / 8), a contact-edge midpoint is taken in (x, phi)
+    on the fiber, so the refined surface starts close to the coarse one's smooth interpolant.
+    """
+    v = mesh.vertices
+    faces = mesh.faces
+    n = len(v)
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges, inverse = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    a, b = edges[:, 0], edges[:, 1]
+    normals = _vertex_normals(v, faces)
+    mid = 0.5 * (v[a] + v[b])
+    nm = normals[a] + normals[b]
+    nm /= np.maximum(np.linalg.norm(nm, axis=1), 1e-300)[:, None]
+    sag = np.einsum("ij,ij->i", normals[a] - normals[b], v[a] - v[b]) / 8.0
+    mid += sag[:, None] * nm
+    contact = np.zeros(len(edges), dtype=bool)
+    ce = np.sort(mesh.contact_edges, axis=1)
+    key = edges[:, 0] * n + edges[:, 1]
+    contact[np.isin(key, ce[:, 0] * n + ce[:, 1])] = True
+    phi_a = np.arctan2(v[a, 2], v[a, 1])
+    phi_m = phi_a + 0.5 * _wrap(np.arctan2(v[b, 2], v[b, 1]) - phi_a)
+    mid[contact] = _on_cylinder(0.5 * (v[a, 0] + v[b, 0]), phi_m)[contact]
+    # free midpoints stay outside the fiber
+    rho = np.hypot(mid[:, 1], mid[:, 2])
+    inside = (rho < 1.0) & ~contact
+    mid[inside, 1:] /= rho[inside, None]
+    m = len(faces)
+    e01, e12, e20 = (n + inverse[k * m:(k + 1) * m] for k in range(3))
+    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
+    new_faces = np.concatenate([np.column_stack([f0, e01, e20]), np.column_stack([e01, f1, e12]),
+                                np.column_stack([e20, e12, f2]), np.column_stack([e01, e12, e20])])
+    return Mesh.from_faces(np.concatenate([v, mid]), new_faces)

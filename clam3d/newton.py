@@ -40,6 +40,12 @@ ROUND_TOL = 1e-4
 UPKEEP_ROUNDS = 2
 # Step halvings tried when a step folds a triangle or raises the residual.
 MAX_HALVINGS = 8
+# A Newton round has stalled when STALL_STEPS steps have not halved its residual; the mesh
+# then gets upkeep and a fresh frame, at most MAX_STALLS times.
+STALL_STEPS = 6
+MAX_STALLS = 8
+# Fresh frames tried for the final convergence (the frame moves a little with the mesh).
+MAX_REFRAMES = 5
 
 
 @dataclass(frozen=True)
@@ -120,11 +126,7 @@ def frame(mesh):
     # (t_phi, -t_x) points away from the liquid.
     conormal[c, 0] = tphi / norm
     conormal[c, 1] = -tx / norm
-    dirs = normals
-    dirs[c, 0] = conormal[c, 0]
-    dirs[c, 1] = -np.sin(phi[c]) * conormal[c, 1]
-    dirs[c, 2] = np.cos(phi[c]) * conormal[c, 1]
-    return dirs, conormal, areas
+    return _path_tangents(mesh, normals, conormal), conormal, areas
 
 
 def displace(mesh, dirs, conormal, t):
@@ -143,8 +145,20 @@ def displace(mesh, dirs, conormal, t):
     return mesh.with_vertices(v)
 
 
+def _path_tangents(mesh, dirs, conormal):
+    """dirs with the contact rows set to the path tangent at the current angle phi."""
+    c = mesh.on_fiber
+    phi = mesh.phi[c]
+    out = dirs.copy()
+    out[c, 0] = conormal[c, 0]
+    out[c, 1] = -np.sin(phi) * conormal[c, 1]
+    out[c, 2] = np.cos(phi) * conormal[c, 1]
+    return out
+
+
 def reduced_gradient(mesh, energy, pressure, dirs, conormal):
     """g = dL/dt (n,) and b = dV/dt (n,) in frame coordinates, and the 3D surface gradient."""
+    dirs = _path_tangents(mesh, dirs, conormal)
     grad3, grad_v, grad_x, grad_phi = energy.gradients(mesh, pressure)
     g = np.einsum("ij,ij->i", grad3, dirs)
     g += grad_x * conormal[:, 0] + grad_phi * conormal[:, 1]
@@ -156,6 +170,7 @@ def reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3):
     """H = d^2 L / dt^2 (n, n) sparse CSC in frame coordinates."""
     n = len(mesh.vertices)
     faces = mesh.faces
+    dirs = _path_tangents(mesh, dirs, conormal)
     gx, gy, gz = (float(c) for c in energy.gravity)
     blocks = np.empty((len(faces), 3, 3))
     _kernels.face_hessian_reduced(mesh.vertices, faces, dirs, 1.0, -pressure, energy.bond,
@@ -234,7 +249,10 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
     dirs, conormal, areas = frame(state.mesh)
     res, g, b, grad3, terms = _residual(state.mesh, energy, volume, state.pressure, dirs,
                                         conormal, areas)
+    history = [res]
     while res > tol:
+        if len(history) > STALL_STEPS and history[-1] > 0.5 * history[-1 - STALL_STEPS]:
+            return res, "stalled"
         if state.newton_steps >= max_steps:
             return res, "newton step limit"
         if time.perf_counter() > deadline:
@@ -256,9 +274,7 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
         scale = min(1.0, STEP_CAP * edge_length / big) if big > 0 else 1.0
         accepted = False
         for _ in range(MAX_HALVINGS):
-            trial = state.mesh.with_vertices(state.mesh.vertices)
-            trial = displace(trial, dirs, conormal, scale * dt)
-            # displacements are measured from the frame origin: rebuild from the current mesh
+            trial = displace(state.mesh, dirs, conormal, scale * dt)
             if not _folds(state.mesh, trial):
                 p_new = state.pressure + scale * dp
                 r_new, g_new, b_new, g3_new, t_new = _residual(trial, energy, volume, p_new,
@@ -268,12 +284,12 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
                     break
             scale *= 0.5
         if not accepted:
-            return res, "line search failed"
-        # The frame directions stay fixed; moving the frame origin with the mesh keeps dt small.
+            return res, "stalled"
         state.mesh, state.pressure = trial, p_new
         res, g, b, grad3, terms = r_new, g_new, b_new, g3_new, t_new
         state.newton_steps += 1
         state.residuals.append(float(res))
+        history.append(res)
     return res, "converged"
 
 
@@ -310,25 +326,26 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
     if state.gradient_steps == 0:
         dirs, conormal, areas = frame(state.mesh)
         state.pressure = _best_pressure(state.mesh, energy, dirs, conormal, areas)
-    status = "converged"
-    for _ in range(upkeep_rounds):
-        res, status = _newton_round(state, energy, volume, edge_length, max(tol, ROUND_TOL),
+    upkeep_left, stalls_left, reframes_left = upkeep_rounds, MAX_STALLS, MAX_REFRAMES
+    while True:
+        round_tol = max(tol, ROUND_TOL) if upkeep_left > 0 else tol
+        res, status = _newton_round(state, energy, volume, edge_length, round_tol,
                                     max_newton_steps, deadline)
+        if status == "stalled" and stalls_left > 0:
+            stalls_left -= 1
+            state.mesh = upkeep(state.mesh, edge_length)
+            continue
         if status != "converged":
             break
-        state.mesh = upkeep(state.mesh, edge_length)
-    if status == "converged":
-        # Re-frame until the residual in a fresh frame is below tol (the frame moves a little).
-        for _ in range(5):
-            res, status = _newton_round(state, energy, volume, edge_length, tol,
-                                        max_newton_steps, deadline)
-            if status != "converged":
-                break
-            dirs, conormal, areas = frame(state.mesh)
-            res = _residual(state.mesh, energy, volume, state.pressure, dirs, conormal,
-                            areas)[0]
-            if res <= tol:
-                break
+        if upkeep_left > 0:
+            upkeep_left -= 1
+            state.mesh = upkeep(state.mesh, edge_length)
+            continue
+        dirs, conormal, areas = frame(state.mesh)
+        res = _residual(state.mesh, energy, volume, state.pressure, dirs, conormal, areas)[0]
+        if res <= tol or reframes_left == 0:
+            break
+        reframes_left -= 1
     dirs, conormal, areas = frame(state.mesh)
     res = _residual(state.mesh, energy, volume, state.pressure, dirs, conormal, areas)[0]
     converged = bool(np.isfinite(res) and res <= tol)

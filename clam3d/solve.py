@@ -1,0 +1,262 @@
+"""solve(scene) -> Equilibrium: the front door of the 3D solver."""
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+import barrel
+
+from .energy import Energy
+from .mesh import Mesh, contact_loops, revolve, subdivide
+from .newton import minimise
+from .scene import Scene
+
+METHODS = ("mesh",)
+
+#: Default target edge length [fiber radii]: relative energy error about 1e-3 on the
+#: (V_R, theta) = (100, 20) barrel and 3e-4 on (500, 20) (benchmarks/bench_clam3d.py).
+DEFAULT_EDGE_LENGTH = 0.25
+#: Default KKT residual to stop at [gamma / r] (max pointwise mismatch of 2H - p and of the
+#: discrete Young condition).
+DEFAULT_TOL = 1e-9
+#: Nested iteration starts on a mesh no coarser than this [fiber radii] ...
+COARSEST_EDGE_LENGTH = 0.4
+#: ... and no coarser than this fraction of the drop's thickness and of its wetted length.
+COARSEST_PER_THICKNESS = 0.5
+COARSEST_PER_LENGTH = 0.1
+#: KKT residual the coarse levels of nested iteration are converged to [gamma / r].
+COARSE_TOL = 1e-7
+#: Samples of the starting meridian handed to the mesher.
+PROFILE_SAMPLES = 2000
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """A converged (or not) equilibrium of the liquid surface, reduced units.
+
+    Attributes
+    ----------
+    energy : float
+        E = A_LV - cos(theta) A_SL + Bo G [gamma r^2].
+    pressure : float
+        Laplace pressure, the volume constraint's Lagrange multiplier [gamma / r].
+    volume : float
+        Volume enclosed by the mesh [r^3].
+    area_lv, area_sl : float
+        Liquid-vapour and wetted (solid-liquid) areas [r^2].
+    length : float
+        Wetted length: extent of the contact line along the fiber axis [r].
+    thickness : float
+        Largest distance of the liquid surface from the fiber surface [r].
+    morphology : str
+        "barrel" (contact loops around the fiber), "clamshell" (one loop not around it) or
+        "other", read from the contact line's topology.
+    vertices : (n, 3) float64
+        Mesh vertices [r].
+    faces : (m, 3) int64
+        Triangles, oriented out of the liquid.
+    contact_loops : tuple of (k,) int64 arrays
+        Ordered vertex indices of each contact loop.
+    converged : bool
+        Whether the KKT residual reached tol.
+    residual : float
+        KKT residual reached [gamma / r].
+    iterations : int
+        gradient_steps + newton_steps.
+    gradient_steps, newton_steps : int
+    newton_residuals : tuple of float
+        Residual after each Newton step.
+    wall_time : float
+        Seconds spent in solve [s].
+    method : str
+        Which solver produced it.
+    reason : str
+        Why that method, and why it stopped.
+    edge_length, tol : float
+        The accuracy knobs used [r], [gamma / r].
+    levels : tuple of dict
+        The nested-iteration sequence, coarsest first: for each level its ``edge_length``,
+        ``triangles``, ``energy``, ``pressure``, ``length``, ``thickness``, ``residual`` and
+        ``newton_steps`` (material for convergence plots and Richardson estimates; coarse levels
+        are converged to max(tol, COARSE_TOL)).
+    """
+
+    energy: float
+    pressure: float
+    volume: float
+    area_lv: float
+    area_sl: float
+    length: float
+    thickness: float
+    morphology: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    contact_loops: tuple
+    converged: bool
+    residual: float
+    iterations: int
+    gradient_steps: int
+    newton_steps: int
+    newton_residuals: tuple
+    wall_time: float
+    method: str
+    reason: str
+    edge_length: float
+    tol: float
+    levels: tuple
+
+
+def morphology(mesh):
+    """'barrel', 'clamshell' or 'other' from the winding of the contact loops around the fiber."""
+    phi = mesh.phi
+    windings = []
+    for loop in contact_loops(mesh.contact_edges):
+        d = np.diff(phi[np.append(loop, loop[0])])
+        windings.append(int(round(np.sum((d + np.pi) % (2 * np.pi) - np.pi) / (2 * np.pi))))
+    if len(windings) == 2 and all(abs(w) == 1 for w in windings) and sum(windings) == 0:
+        return "barrel"
+    if len(windings) == 1 and windings[0] == 0:
+        return "clamshell"
+    return "other"
+
+
+def coarse_edge_length(scene, edge_length, refinements=None):
+    """Edge length of the first level of nested iteration, edge_length * 2^k [r].
+
+    k = refinements if given, else the largest k >= 0 whose level is not coarser than
+    COARSEST_EDGE_LENGTH nor than the drop's own size allows."""
+    if refinements is not None:
+        return edge_length * 2.0 ** int(refinements)
+    exact = barrel.from_volume(scene.volume, scene.contact_angle)
+    cap = min(COARSEST_EDGE_LENGTH, COARSEST_PER_THICKNESS * float(exact.thickness),
+              COARSEST_PER_LENGTH * float(exact.length))
+    levels = max(0, int(math.floor(math.log2(cap / edge_length)))) if cap > edge_length else 0
+    return edge_length * 2.0**levels
+
+
+def _default_edge_length(scene):
+    exact = barrel.from_volume(scene.volume, scene.contact_angle)
+    return min(DEFAULT_EDGE_LENGTH, COARSEST_PER_THICKNESS * float(exact.thickness),
+               COARSEST_PER_LENGTH * float(exact.length))
+
+
+def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
+          refinements=None, max_gradient_steps=20, max_newton_steps=100, max_time=600.0):
+    """Equilibrium shape of a drop on a fiber by 3D surface-energy minimisation.
+
+    Parameters
+    ----------
+    scene : Scene
+    method : str
+        "mesh" (the triangulated-surface minimiser; the only method so far).
+    edge_length : float, optional
+        Target edge length h [r]; the energy error falls like h^2. Default: DEFAULT_EDGE_LENGTH
+        (0.25), smaller for drops thinner or shorter than a few h.
+    tol : float, optional
+        KKT residual to stop at [gamma / r]. Default DEFAULT_TOL (1e-9).
+    initial : Mesh or (x, r) tuple of arrays, optional
+        Starting surface. A meridian (x, r) is revolved into a mesh on the coarsest level and
+        refined by nested iteration (converge, subdivide, converge); a Mesh is used as it is, at
+        its own resolution. Default: the exact zero-gravity barrel of the scene's volume and
+        contact angle (barrel.from_volume).
+    refinements : int, optional
+        Number of nested-iteration subdivisions: the first level has edge length
+        edge_length * 2^refinements. Default: as many as keep the first level no coarser than
+        COARSEST_EDGE_LENGTH (0.4) and a fraction of the drop's thickness and length.
+    max_gradient_steps, max_newton_steps : int
+        Iteration budgets of the projected-gradient and Newton phases (over all levels).
+    max_time : float
+        Wall-time budget [s].
+
+    Returns
+    -------
+    Equilibrium
+        Never NaN: a run that stops early is returned with converged=False, its residual, and the
+        reason.
+
+    Notes
+    -----
+    Energy E = A_LV - cos(theta) A_SL + Bo * integral of height dV (the last term only when
+    bond > 0), at fixed volume; see clam3d.energy and DESIGN.md section 3.
+    """
+    start = time.perf_counter()
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a clam3d.Scene, got {type(scene).__name__}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if scene.shape != "barrel":
+        raise NotImplementedError(f"shape={scene.shape!r}: only barrels are meshed so far")
+    h = _default_edge_length(scene) if edge_length is None else float(edge_length)
+    if not (math.isfinite(h) and h > 0.0):
+        raise ValueError(f"edge_length must be a positive number of fiber radii, got {edge_length}")
+    tol = DEFAULT_TOL if tol is None else float(tol)
+    if not (math.isfinite(tol) and tol > 0.0):
+        raise ValueError(f"tol must be a positive residual, got {tol}")
+    cos_theta = math.cos(math.radians(scene.contact_angle))
+
+    if isinstance(initial, Mesh):
+        coarse = [(initial, h)]
+    else:
+        if initial is None:
+            x, r = barrel.from_volume(scene.volume, scene.contact_angle).profile(PROFILE_SAMPLES)
+        else:
+            x, r = (np.asarray(q, dtype=np.float64) for q in initial)
+        h0 = coarse_edge_length(scene, h, refinements)
+        coarse = [(revolve(x, r, h0), h0)]
+    mesh, level_h = coarse[0]
+    levels = []
+    gradient_steps = newton_steps = 0
+    residuals = []
+    deadline = start + max_time
+    while True:
+        energy = Energy(wetting=np.full(len(mesh.contact_edges), cos_theta), bond=scene.bond,
+                        gravity=scene.gravity)
+        final = level_h <= h * (1.0 + 1e-9)
+        result = minimise(mesh, energy, scene.volume, edge_length=level_h,
+                          tol=tol if final else max(tol, COARSE_TOL),
+                          max_gradient_steps=max_gradient_steps if level_h == coarse[0][1] else 0,
+                          max_newton_steps=max(0, max_newton_steps - newton_steps),
+                          max_time=max(0.0, deadline - time.perf_counter()),
+                          upkeep_rounds=2 if level_h == coarse[0][1] else 0)
+        gradient_steps += result.gradient_steps
+        newton_steps += result.newton_steps
+        residuals += result.newton_residuals
+        mesh = result.mesh
+        levels.append(_level_record(mesh, energy, result, level_h))
+        if final or not result.converged:
+            break
+        mesh = subdivide(mesh)
+        level_h *= 0.5
+    terms = energy.terms(mesh)
+    reason = ("method 'mesh' requested; " + result.reason
+              + ("" if final else f" on the level with edge length {level_h:g}"))
+    return Equilibrium(
+        energy=float(terms["energy"]), pressure=result.pressure, volume=float(terms["volume"]),
+        area_lv=float(terms["area_lv"]), area_sl=float(terms["area_sl"]),
+        length=_length(mesh), thickness=_thickness(mesh),
+        morphology=morphology(mesh), vertices=mesh.vertices, faces=mesh.faces,
+        contact_loops=tuple(contact_loops(mesh.contact_edges)), converged=result.converged,
+        residual=result.residual, iterations=gradient_steps + newton_steps,
+        gradient_steps=gradient_steps, newton_steps=newton_steps,
+        newton_residuals=tuple(residuals), wall_time=time.perf_counter() - start,
+        method="mesh", reason=reason, edge_length=h, tol=tol, levels=tuple(levels))
+
+
+def _length(mesh):
+    """Extent of the contact line along the fiber axis [r]."""
+    return float(np.ptp(mesh.vertices[mesh.on_fiber, 0]))
+
+
+def _thickness(mesh):
+    """Largest distance of a vertex from the fiber surface [r]."""
+    return float(np.hypot(mesh.vertices[:, 1], mesh.vertices[:, 2]).max() - 1.0)
+
+
+def _level_record(mesh, energy, result, edge_length):
+    terms = energy.terms(mesh)
+    return {"edge_length": edge_length, "triangles": len(mesh.faces),
+            "energy": float(terms["energy"]), "pressure": result.pressure,
+            "length": _length(mesh), "thickness": _thickness(mesh),
+            "residual": result.residual, "newton_steps": result.newton_steps}

@@ -1,0 +1,71 @@
+"""The mesh solver against the exact zero-gravity barrel (barrel.from_volume)."""
+
+import numpy as np
+import pytest
+
+import barrel
+import clam3d
+
+# (V_R, theta [deg], finest edge length): each finest h is chosen from the measured error
+# constant (relative energy error ~ C h^2 with C from 0.002 to 0.03) so the finest level is
+# below 1e-4; two nested subdivisions give three resolutions h, 2h, 4h.
+CASES = [(100.0, 20.0, 0.0625), (500.0, 20.0, 0.125), (37.8, 30.0, 0.05), (1000.0, 40.0, 0.2)]
+START_OFFSET = 10.0  # [deg] the start is the exact barrel of a larger angle: not the answer
+
+
+@pytest.fixture(scope="module", params=CASES, ids=lambda c: f"V{c[0]:g}-theta{c[1]:g}")
+def solved(request):
+    volume, theta, h = request.param
+    start = barrel.from_volume(volume, theta + START_OFFSET).profile(2000)
+    eq = clam3d.solve(clam3d.Scene(volume, theta), edge_length=h, initial=start, refinements=2)
+    return barrel.from_volume(volume, theta), eq
+
+
+def test_converges_from_a_different_shape(solved):
+    exact, eq = solved
+    assert eq.converged and eq.residual <= 1e-9  # the issue's KKT target
+    assert eq.morphology == "barrel"
+    assert eq.gradient_steps > 0 and eq.newton_steps > 0
+    # the start was a different barrel: its contact lines sit percents (20x the 1e-3 the
+    # solver must reach) away, so they had to move
+    start = barrel.from_volume(exact.volume, exact.contact_angle + START_OFFSET)
+    assert abs(start.length / exact.length - 1) > 2e-2
+
+
+def test_finest_errors_against_exact_barrel(solved):
+    exact, eq = solved
+    # issue 3 acceptance at the finest resolution: 1e-4 in energy, 1e-3 in pressure and length
+    assert abs(eq.energy / exact.energy - 1) <= 1e-4
+    assert abs(eq.pressure / exact.pressure - 1) <= 1e-3
+    assert abs(eq.length / exact.length - 1) <= 1e-3
+    # the volume constraint holds to the residual (relative to the area-weighted scale)
+    assert eq.volume == pytest.approx(exact.volume, rel=1e-9)
+    # thickness is read off vertices, which sample the apex circle: O(h^2) like the rest
+    assert abs(eq.thickness / exact.thickness - 1) <= 1e-2
+
+
+def test_energy_error_is_second_order(solved):
+    exact, eq = solved
+    h = np.array([lev["edge_length"] for lev in eq.levels])
+    err = np.array([abs(lev["energy"] / exact.energy - 1) for lev in eq.levels])
+    assert len(h) >= 3
+    slope = np.polyfit(np.log(h), np.log(err), 1)[0]
+    # the issue's band around the expected order 2 of flat triangles
+    assert 1.8 <= slope <= 2.2, (h, err, slope)
+    # the discrete energy approaches from below: inscribed triangles have less area
+    assert all(lev["energy"] < exact.energy for lev in eq.levels)
+
+
+def test_no_vertex_inside_fiber_and_no_folded_face(solved):
+    _, eq = solved
+    rho = np.hypot(eq.vertices[:, 1], eq.vertices[:, 2])
+    assert rho.min() >= 1.0 - 1e-12  # contact vertices sit on r = 1 to rounding
+    faces = eq.faces
+    p = eq.vertices[faces]
+    c = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    unit = c / np.linalg.norm(c, axis=1)[:, None]
+    # neighbours across every interior edge agree in orientation (a fold would reverse one)
+    from clam3d.mesh import _interior_pairs
+
+    pairs = _interior_pairs(faces)
+    assert np.einsum("ij,ij->i", unit[pairs[:, 2]], unit[pairs[:, 4]]).min() > 0.5

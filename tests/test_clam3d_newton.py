@@ -1,0 +1,81 @@
+"""Frame-coordinate gradient and Hessian of the Lagrangian against finite differences."""
+
+import numpy as np
+import pytest
+
+import barrel
+from clam3d.energy import Energy
+from clam3d.mesh import revolve
+from clam3d.newton import displace, frame, reduced_gradient, reduced_hessian
+
+GRAVITY = np.array([0.2, 0.4, -0.9]) / np.linalg.norm([0.2, 0.4, -0.9])
+
+
+def _setup(bond):
+    exact = barrel.from_volume(60.0, 35.0)
+    mesh = revolve(*exact.profile(800), 0.7)
+    rng = np.random.default_rng(3)
+    dirs, conormal, _ = frame(mesh)
+    # jiggle along the frame so the test point is no equilibrium and not axisymmetric
+    mesh = displace(mesh, dirs, conormal, 0.05 * rng.standard_normal(len(mesh.vertices)))
+    dirs, conormal, _ = frame(mesh)
+    cos_theta = np.cos(np.radians(35.0))
+    wetting = np.full(len(mesh.contact_edges), cos_theta)
+    wetting[: len(wetting) // 2] = np.cos(np.radians(50.0))  # unequal loops, as with hysteresis
+    energy = Energy(wetting=wetting, bond=bond, gravity=tuple(GRAVITY))
+    return mesh, energy, dirs, conormal
+
+
+def _lagrangian(mesh, energy, p):
+    t = energy.terms(mesh)
+    return t["energy"] - p * t["volume"]
+
+
+@pytest.mark.parametrize("bond", [0.0, 0.3])
+def test_reduced_gradient_matches_central_differences(bond):
+    mesh, energy, dirs, conormal = _setup(bond)
+    p = 0.4
+    g, b, _ = reduced_gradient(mesh, energy, p, dirs, conormal)
+    eps = 1e-6  # truncation eps^2 ~ 1e-12; rounding 1e-16 |L| / eps ~ 1e-8 of O(0.1) entries
+    n = len(mesh.vertices)
+    picks = np.concatenate([np.flatnonzero(mesh.on_fiber)[::4], np.arange(0, n, 17)])
+    for i in picks:
+        t = np.zeros(n)
+        t[i] = eps
+        lp = _lagrangian(displace(mesh, dirs, conormal, t), energy, p)
+        lm = _lagrangian(displace(mesh, dirs, conormal, -t), energy, p)
+        # the issue's criterion: relative 1e-6 (of the largest gradient entry)
+        assert (lp - lm) / (2 * eps) == pytest.approx(g[i], abs=1e-6 * np.abs(g).max())
+
+
+@pytest.mark.parametrize("bond", [0.0, 0.3])
+def test_reduced_hessian_matches_differences_of_gradient(bond):
+    mesh, energy, dirs, conormal = _setup(bond)
+    p = 0.4
+    _, _, grad3 = reduced_gradient(mesh, energy, p, dirs, conormal)
+    h = reduced_hessian(mesh, energy, p, dirs, conormal, grad3)
+    rng = np.random.default_rng(4)
+    v = rng.standard_normal(len(mesh.vertices))
+    eps = 1e-6  # truncation eps^2 |v|^3 ~ 1e-11, rounding 1e-16 |g| / eps ~ 1e-10
+    gp = reduced_gradient(displace(mesh, dirs, conormal, eps * v), energy, p, dirs, conormal)[0]
+    gm = reduced_gradient(displace(mesh, dirs, conormal, -eps * v), energy, p, dirs, conormal)[0]
+    fd = (gp - gm) / (2 * eps)
+    hv = h @ v
+    # the issue's criterion: relative 1e-5 against differences of the gradient
+    assert np.abs(fd - hv).max() <= 1e-5 * np.abs(hv).max()
+    # and the contact-vertex rows (wetting and path-curvature terms) on their own scale
+    c = mesh.on_fiber
+    assert np.abs(fd[c] - hv[c]).max() <= 1e-5 * np.abs(hv[c]).max()
+    assert abs(h - h.T).max() <= 1e-12 * abs(h).max()  # symmetric to rounding
+
+
+def test_reduced_volume_gradient_matches_central_differences():
+    mesh, energy, dirs, conormal = _setup(0.0)
+    _, b, _ = reduced_gradient(mesh, energy, 0.0, dirs, conormal)
+    rng = np.random.default_rng(5)
+    v = rng.standard_normal(len(mesh.vertices))
+    eps = 1e-6  # volume is cubic: truncation ~ eps^2, rounding 1e-16 * V / eps
+    vp = energy.terms(displace(mesh, dirs, conormal, eps * v))["volume"]
+    vm = energy.terms(displace(mesh, dirs, conormal, -eps * v))["volume"]
+    # relative 1e-6, the issue's gradient criterion
+    assert (vp - vm) / (2 * eps) == pytest.approx(b @ v, rel=1e-6)
