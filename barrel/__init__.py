@@ -8,4 +8,8 @@ from .elliptic import Barrel, from_apex, from_thickness, from_volume, inflection
 from .shooting import ShotBarrel, shoot
 from .vertical import DropSlides, VerticalBarrel, sliding_volume, vertical_barrel
 
-__all__ = ["Barrel", "from_apex", "from_thickness", "from_volume", "inflection_limit"]
+__all__ = [
+    "Barrel", "from_apex", "from_thickness", "from_volume", "inflection_limit",
+    "ShotBarrel", "shoot",
+    "DropSlides", "VerticalBarrel", "sliding_volume", "vertical_barrel",
+]
