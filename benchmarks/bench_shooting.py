@@ -3,7 +3,9 @@
 Run ``python benchmarks/bench_shooting.py``. Prints, for each ODE tolerance, the worst
 relative error of ``barrel.shoot`` against the closed form ``barrel.from_apex`` over
 theta in {10, 30, 60, 90, 120, 150, 170} deg and n in {1.05, 1.5, 3, 10, 100} (length,
-volume, area_lv, energy, pressure), and the median wall time per solve. Then the vertical
+volume, area_lv, energy, pressure), and the median wall time per solve. Every shot starts
+from the pressure 2/n of a sphere of the apex radius, not from the closed form, so the
+pressure it finds is an independent check. Then the vertical
 fiber with hysteresis (``barrel.vertical_barrel``, advancing 40 deg, receding 20 deg,
 V_R = 100): wall time per solve, shots, and the axial force imbalance the shape reached.
 """
@@ -38,7 +40,7 @@ def shooting_table():
         for theta in ANGLES:
             for n in APEX:
                 t0 = time.perf_counter()
-                shot = shoot(n, theta, rtol=rtol)
+                shot = shoot(n, theta, rtol=rtol, pressure_guess=2.0 / n)
                 times.append(time.perf_counter() - t0)
                 shots.append(shot.iterations)
                 exact = from_apex(n, theta)
