@@ -44,8 +44,10 @@ MAX_HALVINGS = 8
 # then gets upkeep and a fresh frame, at most MAX_STALLS times.
 STALL_STEPS = 6
 MAX_STALLS = 8
-# Fresh frames tried for the final convergence (the frame moves a little with the mesh).
+# Fresh frames tried for the final convergence (the frame moves a little with the mesh); the
+# first fresh frame is taken once the residual is below REFRAME_AT, not at full convergence.
 MAX_REFRAMES = 5
+REFRAME_AT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -327,8 +329,14 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
         dirs, conormal, areas = frame(state.mesh)
         state.pressure = _best_pressure(state.mesh, energy, dirs, conormal, areas)
     upkeep_left, stalls_left, reframes_left = upkeep_rounds, MAX_STALLS, MAX_REFRAMES
+    early_reframe = True
     while True:
-        round_tol = max(tol, ROUND_TOL) if upkeep_left > 0 else tol
+        if upkeep_left > 0:
+            round_tol = max(tol, ROUND_TOL)
+        elif early_reframe:
+            round_tol = max(tol, REFRAME_AT)
+        else:
+            round_tol = tol
         res, status = _newton_round(state, energy, volume, edge_length, round_tol,
                                     max_newton_steps, deadline)
         if status == "stalled" and stalls_left > 0:
@@ -340,6 +348,9 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
         if upkeep_left > 0:
             upkeep_left -= 1
             state.mesh = upkeep(state.mesh, edge_length)
+            continue
+        if early_reframe:
+            early_reframe = False
             continue
         dirs, conormal, areas = frame(state.mesh)
         res = _residual(state.mesh, energy, volume, state.pressure, dirs, conormal, areas)[0]

@@ -22,10 +22,11 @@ DEFAULT_EDGE_LENGTH = 0.25
 #: discrete Young condition).
 DEFAULT_TOL = 1e-9
 #: Nested iteration starts on a mesh no coarser than this [fiber radii] ...
-COARSEST_EDGE_LENGTH = 0.4
-#: ... and no coarser than this fraction of the drop's thickness and of its wetted length.
-COARSEST_PER_THICKNESS = 0.5
-COARSEST_PER_LENGTH = 0.1
+COARSEST_EDGE_LENGTH = 0.8
+#: Every level resolves the drop: at least this many edges across its thickness and along its
+#: wetted length (this also caps the default edge length of small drops).
+EDGES_PER_THICKNESS = 4
+EDGES_PER_LENGTH = 10
 #: KKT residual the coarse levels of nested iteration are converged to [gamma / r].
 COARSE_TOL = 1e-7
 #: Samples of the starting meridian handed to the mesher.
@@ -130,16 +131,19 @@ def coarse_edge_length(scene, edge_length, refinements=None):
     if refinements is not None:
         return edge_length * 2.0 ** int(refinements)
     exact = barrel.from_volume(scene.volume, scene.contact_angle)
-    cap = min(COARSEST_EDGE_LENGTH, COARSEST_PER_THICKNESS * float(exact.thickness),
-              COARSEST_PER_LENGTH * float(exact.length))
+    cap = min(COARSEST_EDGE_LENGTH, _resolving_edge_length(exact))
     levels = max(0, int(math.floor(math.log2(cap / edge_length)))) if cap > edge_length else 0
     return edge_length * 2.0**levels
 
 
+def _resolving_edge_length(exact):
+    return min(float(exact.thickness) / EDGES_PER_THICKNESS,
+               float(exact.length) / EDGES_PER_LENGTH)
+
+
 def _default_edge_length(scene):
     exact = barrel.from_volume(scene.volume, scene.contact_angle)
-    return min(DEFAULT_EDGE_LENGTH, COARSEST_PER_THICKNESS * float(exact.thickness),
-               COARSEST_PER_LENGTH * float(exact.length))
+    return min(DEFAULT_EDGE_LENGTH, _resolving_edge_length(exact))
 
 
 def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
@@ -153,7 +157,8 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
         "mesh" (the triangulated-surface minimiser; the only method so far).
     edge_length : float, optional
         Target edge length h [r]; the energy error falls like h^2. Default: DEFAULT_EDGE_LENGTH
-        (0.25), smaller for drops thinner or shorter than a few h.
+        (0.25), or a quarter of the thickness or a tenth of the wetted length of the
+        exact barrel if smaller.
     tol : float, optional
         KKT residual to stop at [gamma / r]. Default DEFAULT_TOL (1e-9).
     initial : Mesh or (x, r) tuple of arrays, optional
@@ -164,7 +169,8 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
     refinements : int, optional
         Number of nested-iteration subdivisions: the first level has edge length
         edge_length * 2^refinements. Default: as many as keep the first level no coarser than
-        COARSEST_EDGE_LENGTH (0.4) and a fraction of the drop's thickness and length.
+        COARSEST_EDGE_LENGTH (0.8), a quarter of the drop's thickness and a tenth of its
+        wetted length.
     max_gradient_steps, max_newton_steps : int
         Iteration budgets of the projected-gradient and Newton phases (over all levels).
     max_time : float
