@@ -15,9 +15,12 @@ from .scene import Scene
 
 METHODS = ("mesh",)
 
-#: Default target edge length [fiber radii]: relative energy error about 1e-3 on the
-#: (V_R, theta) = (100, 20) barrel and 3e-4 on (500, 20) (benchmarks/bench_clam3d.py).
+#: Default target edge length [fiber radii]: DEFAULT_PER_THICKNESS times the drop's thickness,
+#: at least DEFAULT_EDGE_LENGTH, at most COARSEST_EDGE_LENGTH, and resolving the drop
+#: (EDGES_PER_THICKNESS, EDGES_PER_LENGTH). The relative energy error is about C (h / thickness)^2
+#: with C ~ 0.05 (benchmarks/bench_clam3d.py), so the default aims near 1e-3.
 DEFAULT_EDGE_LENGTH = 0.25
+DEFAULT_PER_THICKNESS = 0.13
 #: Default KKT residual to stop at [gamma / r] (max pointwise mismatch of 2H - p and of the
 #: discrete Young condition).
 DEFAULT_TOL = 1e-9
@@ -141,9 +144,11 @@ def _resolving_edge_length(exact):
                float(exact.length) / EDGES_PER_LENGTH)
 
 
-def _default_edge_length(scene):
+def default_edge_length(scene):
+    """The edge length solve() uses when none is given [r] (see DEFAULT_PER_THICKNESS)."""
     exact = barrel.from_volume(scene.volume, scene.contact_angle)
-    return min(DEFAULT_EDGE_LENGTH, _resolving_edge_length(exact))
+    h = max(DEFAULT_EDGE_LENGTH, DEFAULT_PER_THICKNESS * float(exact.thickness))
+    return min(h, COARSEST_EDGE_LENGTH, _resolving_edge_length(exact))
 
 
 def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
@@ -156,9 +161,10 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
     method : str
         "mesh" (the triangulated-surface minimiser; the only method so far).
     edge_length : float, optional
-        Target edge length h [r]; the energy error falls like h^2. Default: DEFAULT_EDGE_LENGTH
-        (0.25), or a quarter of the thickness or a tenth of the wetted length of the
-        exact barrel if smaller.
+        Target edge length h [r]; the energy error falls like h^2. Default
+        (default_edge_length): 0.13 times the exact barrel's thickness, clipped to [0.25, 0.8],
+        and no more than a quarter of the thickness nor a tenth of the wetted length; it aims
+        at a relative energy error near 1e-3.
     tol : float, optional
         KKT residual to stop at [gamma / r]. Default DEFAULT_TOL (1e-9).
     initial : Mesh or (x, r) tuple of arrays, optional
@@ -194,7 +200,7 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if scene.shape != "barrel":
         raise NotImplementedError(f"shape={scene.shape!r}: only barrels are meshed so far")
-    h = _default_edge_length(scene) if edge_length is None else float(edge_length)
+    h = default_edge_length(scene) if edge_length is None else float(edge_length)
     if not (math.isfinite(h) and h > 0.0):
         raise ValueError(f"edge_length must be a positive number of fiber radii, got {edge_length}")
     tol = DEFAULT_TOL if tol is None else float(tol)
