@@ -88,6 +88,15 @@ class _State:
     gradient_steps: int = 0
     newton_steps: int = 0
     residuals: list = field(default_factory=list)
+    callback: object = None
+
+    def report(self, stage, residual):
+        if self.callback is not None:
+            self.callback(stage, self.mesh, float(residual))
+
+    def upkeep(self, edge_length):
+        self.mesh = upkeep(self.mesh, edge_length)
+        self.report("upkeep", np.nan)
 
 
 def _wrap(d):
@@ -244,6 +253,7 @@ def _gradient_phase(state, energy, volume, edge_length, max_steps, switch_tol):
             return
         state.mesh = new
         state.gradient_steps += 1
+        state.report("gradient", res)
 
 
 def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
@@ -291,12 +301,13 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
         res, g, b, grad3, terms = r_new, g_new, b_new, g3_new, t_new
         state.newton_steps += 1
         state.residuals.append(float(res))
+        state.report("newton", res)
         history.append(res)
     return res, "converged"
 
 
 def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=20,
-             max_newton_steps=100, max_time=600.0, upkeep_rounds=UPKEEP_ROUNDS):
+             max_newton_steps=100, max_time=600.0, upkeep_rounds=UPKEEP_ROUNDS, callback=None):
     """Minimise E at fixed volume from a starting mesh.
 
     Parameters
@@ -316,6 +327,9 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
         Wall-time budget [s].
     upkeep_rounds : int
         Newton rounds to ROUND_TOL each followed by mesh upkeep, before the final convergence.
+    callback : callable, optional
+        Called as callback(stage, mesh, residual) after every accepted change of the mesh;
+        stage is "gradient", "newton" or "upkeep" (residual NaN: not evaluated).
 
     Returns
     -------
@@ -323,7 +337,7 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
     """
     start = time.perf_counter()
     deadline = start + max_time
-    state = _State(mesh=mesh, pressure=0.0)
+    state = _State(mesh=mesh, pressure=0.0, callback=callback)
     _gradient_phase(state, energy, volume, edge_length, max_gradient_steps, switch_tol=1e-2)
     if state.gradient_steps == 0:
         dirs, conormal, areas = frame(state.mesh)
@@ -341,13 +355,13 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
                                     max_newton_steps, deadline)
         if status == "stalled" and stalls_left > 0:
             stalls_left -= 1
-            state.mesh = upkeep(state.mesh, edge_length)
+            state.upkeep(edge_length)
             continue
         if status != "converged":
             break
         if upkeep_left > 0:
             upkeep_left -= 1
-            state.mesh = upkeep(state.mesh, edge_length)
+            state.upkeep(edge_length)
             continue
         if early_reframe:
             early_reframe = False

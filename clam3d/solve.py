@@ -152,7 +152,8 @@ def default_edge_length(scene):
 
 
 def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
-          refinements=None, max_gradient_steps=20, max_newton_steps=100, max_time=600.0):
+          refinements=None, max_gradient_steps=20, max_newton_steps=100, max_time=600.0,
+          callback=None):
     """Equilibrium shape of a drop on a fiber by 3D surface-energy minimisation.
 
     Parameters
@@ -181,6 +182,10 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
         Iteration budgets of the projected-gradient and Newton phases (over all levels).
     max_time : float
         Wall-time budget [s].
+    callback : callable, optional
+        Progress hook, called as callback(stage, mesh, residual) after every accepted change
+        of the mesh (stage "gradient", "newton", "upkeep" or "refine"; residual NaN when not
+        evaluated), e.g. for a progress bar.
 
     Returns
     -------
@@ -231,7 +236,8 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
                           max_gradient_steps=max_gradient_steps if level_h == coarse[0][1] else 0,
                           max_newton_steps=max(0, max_newton_steps - newton_steps),
                           max_time=max(0.0, deadline - time.perf_counter()),
-                          upkeep_rounds=2 if level_h == coarse[0][1] else 0)
+                          upkeep_rounds=2 if level_h == coarse[0][1] else 0,
+                          callback=callback)
         gradient_steps += result.gradient_steps
         newton_steps += result.newton_steps
         residuals += result.newton_residuals
@@ -241,6 +247,8 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
             break
         mesh = subdivide(mesh)
         level_h *= 0.5
+        if callback is not None:
+            callback("refine", mesh, float("nan"))
     terms = energy.terms(mesh)
     reason = ("method 'mesh' requested; " + result.reason
               + ("" if final else f" on the level with edge length {level_h:g}"))

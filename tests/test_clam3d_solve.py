@@ -137,3 +137,36 @@ def test_import_compiles_nothing():
                          check=True).stdout.split()
     # kernels compile (or load from cache) on first call, not at import; no plotting stack
     assert out == ["0", "False"]
+
+
+def _unit_normals(mesh):
+    p = mesh.vertices[mesh.faces]
+    c = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    return c / np.linalg.norm(c, axis=1)[:, None]
+
+
+def test_no_face_turns_over_and_no_vertex_enters_the_fiber_during_a_solve():
+    from clam3d.mesh import _interior_pairs
+
+    start = barrel.from_volume(100.0, 45.0).profile(1000)  # far start: contact lines move 15%
+    states = []
+
+    def watch(stage, mesh, residual):
+        states.append((stage, mesh))
+
+    eq = clam3d.solve(clam3d.Scene(100.0, 20.0), edge_length=0.2, initial=start, callback=watch)
+    assert eq.converged
+    stages = {stage for stage, _ in states}
+    assert {"gradient", "newton", "upkeep", "refine"} <= stages
+    previous = None
+    for stage, mesh in states:
+        # every state: vertices outside the fiber (contact ones on it, to rounding) ...
+        assert np.hypot(mesh.vertices[:, 1], mesh.vertices[:, 2]).min() >= 1.0 - 1e-12
+        # ... neighbouring faces agree in orientation (no fold) ...
+        u = _unit_normals(mesh)
+        pairs = _interior_pairs(mesh.faces)
+        assert np.einsum("ij,ij->i", u[pairs[:, 2]], u[pairs[:, 4]]).min() > 0.0, stage
+        # ... and a vertex move with the same connectivity turns no face over
+        if previous is not None and np.array_equal(previous.faces, mesh.faces):
+            assert np.einsum("ij,ij->i", _unit_normals(previous), u).min() > 0.0, stage
+        previous = mesh
