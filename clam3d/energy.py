@@ -12,8 +12,8 @@ Reduced units (fiber radius 1, surface tension 1). With faces oriented out of th
   boundary, hence the sign. For a barrel the two loops' 2 pi windings cancel, so the result does
   not depend on where x = 0 is.
 
-E = A_LV - sum_e cos(theta_e) A_SL,e + Bo G, with a contact angle per contact edge (one per loop
-in practice: contact-angle hysteresis gives each contact line its own). Reference: DESIGN.md
+E = A_LV - sum over loops of cos(theta_loop) A_SL,loop + Bo G: one contact angle for all contact
+lines, or one per contact loop (contact-angle hysteresis gives each contact line its own). Reference: DESIGN.md
 section 3; the flat-triangle integrals are exact (Strang & Fix quadrature of linear functions).
 """
 
@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernels
+from .mesh import contact_loops
 
 
 @dataclass(frozen=True)
@@ -30,20 +31,36 @@ class Energy:
 
     Attributes
     ----------
-    wetting : (k,) float64
-        cos(theta) for each contact edge of the mesh it is used with [-].
+    wetting : float or tuple of float
+        cos(theta) [-]: one value for every contact line, or one per contact loop, loops
+        ordered by their mean axial position x (for a barrel: the left loop first).
     bond : float
         Bond number Bo = rho g r^2 / gamma [-]; the gravity term is skipped when it is 0.
     gravity : (3,) float64
         Unit vector along gravity [-].
     """
 
-    wetting: np.ndarray
+    wetting: object
     bond: float = 0.0
     gravity: tuple = (0.0, 0.0, -1.0)
 
     def _g(self):
         return tuple(float(c) for c in self.gravity)
+
+    def edge_weights(self, mesh):
+        """cos(theta) of every contact edge of mesh (k,), following the mesh as it changes."""
+        edges = mesh.contact_edges
+        if np.ndim(self.wetting) == 0:
+            return np.full(len(edges), float(self.wetting))
+        loops = contact_loops(edges)
+        if len(loops) != len(self.wetting):
+            raise ValueError(f"wetting has {len(self.wetting)} values for {len(loops)} contact "
+                             "loops")
+        order = np.argsort([mesh.vertices[loop, 0].mean() for loop in loops])
+        label = np.empty(len(mesh.vertices), dtype=np.int64)
+        for rank, k in enumerate(order):
+            label[loops[k]] = rank
+        return np.asarray(self.wetting, dtype=np.float64)[label[edges[:, 0]]]
 
     def terms(self, mesh):
         """Energy and its parts for a mesh.
@@ -60,7 +77,7 @@ class Energy:
         phi = mesh.phi
         ones = np.ones(len(mesh.contact_edges))
         area_sl = -_kernels.contact_integral(x, phi, mesh.contact_edges, ones)
-        wet = _kernels.contact_integral(x, phi, mesh.contact_edges, self.wetting)
+        wet = _kernels.contact_integral(x, phi, mesh.contact_edges, self.edge_weights(mesh))
         if self.bond == 0.0:
             grav = 0.0
         energy = area + wet + self.bond * grav
@@ -95,5 +112,6 @@ class Energy:
         grad_x = np.empty(n)
         grad_phi = np.empty(n)
         x = np.ascontiguousarray(mesh.vertices[:, 0])
-        _kernels.contact_gradient(x, mesh.phi, mesh.contact_edges, self.wetting, grad_x, grad_phi)
+        _kernels.contact_gradient(x, mesh.phi, mesh.contact_edges, self.edge_weights(mesh),
+                                  grad_x, grad_phi)
         return grad3, grad_v, grad_x, grad_phi

@@ -48,6 +48,8 @@ MAX_STALLS = 8
 # first fresh frame is taken once the residual is below REFRAME_AT, not at full convergence.
 MAX_REFRAMES = 5
 REFRAME_AT = 1e-6
+# Above this residual the frame follows the mesh every Newton step.
+REFRAME_ABOVE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -200,7 +202,7 @@ def reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3):
     # d2/dx_i dphi_j = w/2, d2/dx_j dphi_i = -w/2, d2/dx_j dphi_j = w/2.
     e = mesh.contact_edges
     i, j = e[:, 0], e[:, 1]
-    w = energy.wetting
+    w = energy.edge_weights(mesh)
     nx, nphi = conormal[:, 0], conormal[:, 1]
     hij = 0.5 * w * (nx[i] * nphi[j] - nphi[i] * nx[j])
     rows += [i, j, i, j]
@@ -256,8 +258,19 @@ def _gradient_phase(state, energy, volume, edge_length, max_steps, switch_tol):
         state.report("gradient", res)
 
 
+def _merit(terms, volume, weight):
+    """Exact-penalty merit E + weight |V - V0| (weight above the multiplier |p|)."""
+    return terms["energy"] + weight * abs(terms["volume"] - volume)
+
+
 def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
-    """Newton steps in one frozen frame until the residual is <= tol. Returns (residual, status)."""
+    """Newton steps until the residual is <= tol. Returns (residual, status).
+
+    The frame is frozen (exact Newton, quadratic convergence) once the residual is below
+    REFRAME_ABOVE; farther out it is refreshed every step so the steps follow the surface.
+    A step is capped at STEP_CAP edge lengths and halved until it folds no face and lowers
+    either the residual or the merit E + (|p| + 1)|V - V0|.
+    """
     dirs, conormal, areas = frame(state.mesh)
     res, g, b, grad3, terms = _residual(state.mesh, energy, volume, state.pressure, dirs,
                                         conormal, areas)
@@ -269,6 +282,10 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
             return res, "newton step limit"
         if time.perf_counter() > deadline:
             return res, "time limit"
+        if res > REFRAME_ABOVE and len(history) > 1:
+            dirs, conormal, areas = frame(state.mesh)
+            res, g, b, grad3, terms = _residual(state.mesh, energy, volume, state.pressure,
+                                                dirs, conormal, areas)
         h = reduced_hessian(state.mesh, energy, state.pressure, dirs, conormal, grad3)
         try:
             lu = splu(h)
@@ -284,6 +301,8 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
             return res, "non-finite Newton step"
         big = np.abs(dt).max()
         scale = min(1.0, STEP_CAP * edge_length / big) if big > 0 else 1.0
+        weight = abs(state.pressure) + 1.0
+        merit = _merit(terms, volume, weight)
         accepted = False
         for _ in range(MAX_HALVINGS):
             trial = displace(state.mesh, dirs, conormal, scale * dt)
@@ -291,7 +310,8 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
                 p_new = state.pressure + scale * dp
                 r_new, g_new, b_new, g3_new, t_new = _residual(trial, energy, volume, p_new,
                                                                dirs, conormal, areas)
-                if np.isfinite(r_new) and (r_new < res or scale < 1.0 / 16):
+                if np.isfinite(r_new) and (r_new < res
+                                           or _merit(t_new, volume, weight) < merit):
                     accepted = True
                     break
             scale *= 0.5

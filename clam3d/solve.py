@@ -228,8 +228,7 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
     residuals = []
     deadline = start + max_time
     while True:
-        energy = Energy(wetting=np.full(len(mesh.contact_edges), cos_theta), bond=scene.bond,
-                        gravity=scene.gravity)
+        energy = Energy(wetting=cos_theta, bond=scene.bond, gravity=scene.gravity)
         final = level_h <= h * (1.0 + 1e-9)
         result = minimise(mesh, energy, scene.volume, edge_length=level_h,
                           tol=tol if final else max(tol, COARSE_TOL),

@@ -19,9 +19,8 @@ def _setup(bond):
     # jiggle along the frame so the test point is no equilibrium and not axisymmetric
     mesh = displace(mesh, dirs, conormal, 0.05 * rng.standard_normal(len(mesh.vertices)))
     dirs, conormal, _ = frame(mesh)
-    cos_theta = np.cos(np.radians(35.0))
-    wetting = np.full(len(mesh.contact_edges), cos_theta)
-    wetting[: len(wetting) // 2] = np.cos(np.radians(50.0))  # unequal loops, as with hysteresis
+    # unequal loops, as with hysteresis
+    wetting = (np.cos(np.radians(50.0)), np.cos(np.radians(35.0)))
     energy = Energy(wetting=wetting, bond=bond, gravity=tuple(GRAVITY))
     return mesh, energy, dirs, conormal
 
@@ -79,3 +78,20 @@ def test_reduced_volume_gradient_matches_central_differences():
     vm = energy.terms(displace(mesh, dirs, conormal, -eps * v))["volume"]
     # relative 1e-6, the gradient criterion
     assert (vp - vm) / (2 * eps) == pytest.approx(b @ v, rel=1e-6)
+
+
+def test_wetting_follows_the_mesh_through_upkeep():
+    from clam3d.mesh import split_long_edges
+
+    mesh = revolve(*barrel.from_volume(60.0, 35.0).profile(800), 0.7)
+    energy = Energy(wetting=(0.25, 0.75))
+    # a tight band splits contact edges too: the weights must be rebuilt, not reused
+    finer = split_long_edges(mesh, 0.3)
+    assert len(finer.contact_edges) > len(mesh.contact_edges)
+    w = energy.edge_weights(finer)
+    assert len(w) == len(finer.contact_edges)
+    left = finer.vertices[finer.contact_edges[:, 0], 0] < 0
+    # loops ordered by mean x: the left loop takes the first value
+    assert np.all(w[left] == 0.25) and np.all(w[~left] == 0.75)
+    with pytest.raises(ValueError, match="loops"):
+        Energy(wetting=(0.1, 0.2, 0.3)).edge_weights(finer)
