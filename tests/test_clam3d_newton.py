@@ -86,7 +86,9 @@ def test_wetting_follows_the_mesh_through_upkeep():
     mesh = revolve(*barrel.from_volume(60.0, 35.0).profile(800), 0.7)
     energy = Energy(wetting=(0.25, 0.75))
     # a tight band splits contact edges too: the weights must be rebuilt, not reused
-    finer = split_long_edges(mesh, 0.3)
+    finer = mesh
+    for _ in range(3):  # each pass splits edges of disjoint faces
+        finer = split_long_edges(finer, 0.3)
     assert len(finer.contact_edges) > len(mesh.contact_edges)
     w = energy.edge_weights(finer)
     assert len(w) == len(finer.contact_edges)
