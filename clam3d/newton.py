@@ -1,7 +1,7 @@
 """Volume-constrained minimiser: projected gradient steps, then Newton on normal motion.
 
-Degrees of freedom. Each vertex moves along one direction d_i fixed for a Newton round (the
-*frame*): a free vertex along its unit vertex normal, a contact vertex on the cylinder along the
+Degrees of freedom. Each vertex moves along one direction d_i (the *frame*): a free vertex
+along its unit vertex normal, a contact vertex on the cylinder along the
 in-surface conormal nu = (nu_x, nu_phi) of the contact line (perpendicular to it in the unrolled
 (x, phi) plane), i.e. X(s) = (x + s nu_x, cos(phi + s nu_phi), sin(phi + s nu_phi)). Tangential
 motion changes the energy only at high order and would make the Hessian nearly singular; the mesh
@@ -12,7 +12,12 @@ KKT system for L = E - p V at fixed V = V0, in frame coordinates t:
     [b^T  0] [dp] = [V0 - V  ],   g = dL/dt, b = dV/dt, H = d^2 L / dt^2,
 solved by one sparse LU of H and its Schur complement. H is assembled from the complex-step
 per-face Hessians (clam3d._kernels), the contact-line term, and the curvature of the contact
-vertices' path on the cylinder.
+vertices' path on the cylinder. Near the solution (residual below REFRAME_ABOVE) the frame is
+frozen, so the iteration is exact Newton and converges quadratically; farther out it is rebuilt
+every step. Steps are capped (STEP_CAP) and halved until no face folds and either the residual
+or the merit E + (|p| + 1)|V - V0| decreases. A stalled round gets mesh upkeep and a fresh frame.
+Since a frozen frame leaves a small tangential gradient behind, convergence is confirmed in a
+fresh frame (MAX_REFRAMES).
 
 Residual (the stopping test): max over vertices of |g_i| / a_i (a_i: one third of the adjacent
 face area), a pressure-like quantity [gamma / r]: the pointwise mismatch of 2H - p on free vertices
@@ -38,7 +43,7 @@ GRADIENT_DT = 0.1
 ROUND_TOL = 1e-4
 # Tangential-upkeep rounds before the final Newton convergence.
 UPKEEP_ROUNDS = 2
-# Step halvings tried when a step folds a triangle or raises the residual.
+# Step halvings tried when a step folds a triangle or raises both residual and merit.
 MAX_HALVINGS = 8
 # A Newton round has stalled when STALL_STEPS steps have not halved its residual; the mesh
 # then gets upkeep and a fresh frame, at most MAX_STALLS times.
@@ -326,7 +331,7 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
     return res, "converged"
 
 
-def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=20,
+def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=10,
              max_newton_steps=100, max_time=600.0, upkeep_rounds=UPKEEP_ROUNDS, callback=None):
     """Minimise E at fixed volume from a starting mesh.
 

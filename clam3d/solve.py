@@ -152,7 +152,7 @@ def default_edge_length(scene):
 
 
 def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
-          refinements=None, max_gradient_steps=20, max_newton_steps=100, max_time=600.0,
+          refinements=None, max_gradient_steps=10, max_newton_steps=100, max_time=600.0,
           callback=None):
     """Equilibrium shape of a drop on a fiber by 3D surface-energy minimisation.
 
