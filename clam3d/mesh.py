@@ -467,8 +467,9 @@ def subdivide(mesh):
     """Split every face into four at its edge midpoints (edge length h -> h / 2).
 
     An interior midpoint is lifted toward the surface with the end normals (a circular-arc
-    estimate, sagitta (n_a - n_b).(p_a - p_b) / 8), a contact-edge midpoint is taken in (x, phi)
-    on the fiber, so the refined surface starts close to the coarse one's smooth interpolant.
+    estimate, sagitta (n_a - n_b).(p_a - p_b) / 8; n_a.(p_a - p_b) / 4 with the free end's
+    normal on edges from the fiber), a contact-edge midpoint is taken in (x, phi) on the fiber,
+    so the refined surface starts close to the coarse one's smooth interpolant.
     """
     v = mesh.vertices
     faces = mesh.faces
@@ -482,6 +483,13 @@ def subdivide(mesh):
     nm = normals[a] + normals[b]
     nm /= np.maximum(np.linalg.norm(nm, axis=1), 1e-300)[:, None]
     sag = np.einsum("ij,ij->i", normals[a] - normals[b], v[a] - v[b]) / 8.0
+    # A contact vertex's normal sees faces on one side only: lift edges from the fiber with the
+    # free end's normal alone (circle through both ends, tangent to that normal's plane).
+    on = mesh.on_fiber
+    for free, fixed in ((a, b), (b, a)):
+        one = ~on[free] & on[fixed]
+        nm[one] = normals[free[one]]
+        sag[one] = np.einsum("ij,ij->i", normals[free[one]], v[free[one]] - v[fixed[one]]) / 4.0
     mid += sag[:, None] * nm
     contact = np.zeros(len(edges), dtype=bool)
     ce = np.sort(mesh.contact_edges, axis=1)

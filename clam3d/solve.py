@@ -32,6 +32,8 @@ EDGES_PER_THICKNESS = 4
 EDGES_PER_LENGTH = 10
 #: KKT residual the coarse levels of nested iteration are converged to [gamma / r].
 COARSE_TOL = 1e-7
+#: Newton-then-upkeep rounds on the first level of nested iteration.
+FIRST_LEVEL_UPKEEP_ROUNDS = 2
 #: Samples of the starting meridian handed to the mesher.
 PROFILE_SAMPLES = 2000
 
@@ -214,28 +216,30 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
     cos_theta = math.cos(math.radians(scene.contact_angle))
 
     if isinstance(initial, Mesh):
-        coarse = [(initial, h)]
+        mesh, level_h = initial, h
     else:
         if initial is None:
             x, r = barrel.from_volume(scene.volume, scene.contact_angle).profile(PROFILE_SAMPLES)
         else:
             x, r = (np.asarray(q, dtype=np.float64) for q in initial)
         h0 = coarse_edge_length(scene, h, refinements)
-        coarse = [(revolve(x, r, h0), h0)]
-    mesh, level_h = coarse[0]
+        mesh, level_h = revolve(x, r, h0), h0
     levels = []
     gradient_steps = newton_steps = 0
     residuals = []
     deadline = start + max_time
+    energy = Energy(wetting=cos_theta, bond=scene.bond, gravity=scene.gravity)
     while True:
-        energy = Energy(wetting=cos_theta, bond=scene.bond, gravity=scene.gravity)
         final = level_h <= h * (1.0 + 1e-9)
+        first = not levels
+        # Projected-gradient steps and upkeep on the first level only: a subdivided level
+        # starts close to its answer on a mesh as healthy as its parent's.
         result = minimise(mesh, energy, scene.volume, edge_length=level_h,
                           tol=tol if final else max(tol, COARSE_TOL),
-                          max_gradient_steps=max_gradient_steps if level_h == coarse[0][1] else 0,
+                          max_gradient_steps=max_gradient_steps if first else 0,
                           max_newton_steps=max(0, max_newton_steps - newton_steps),
                           max_time=max(0.0, deadline - time.perf_counter()),
-                          upkeep_rounds=2 if level_h == coarse[0][1] else 0,
+                          upkeep_rounds=FIRST_LEVEL_UPKEEP_ROUNDS if first else 0,
                           callback=callback)
         gradient_steps += result.gradient_steps
         newton_steps += result.newton_steps
