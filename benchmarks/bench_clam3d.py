@@ -37,7 +37,7 @@ START_OFFSET = 10.0  # [deg]
 EVOLVER_REFERENCE = "Surface Evolver 2.70 on (500, 20): 1.7e-3 energy error, 2304 facets, ~7 s"
 
 SMALL_SOLVE = ("import time, clam3d; t = time.perf_counter(); "
-               "eq = clam3d.solve(clam3d.Scene(100.0, 20.0), edge_length=0.35); "
+               "eq = clam3d.solve_mesh(clam3d.Scene(100.0, 20.0), edge_length=0.35); "
                "print(time.perf_counter() - t, eq.converged)")
 
 
@@ -45,10 +45,10 @@ def run_case(volume, theta, h, repeat):
     exact = barrel.from_volume(volume, theta)
     start = barrel.from_volume(volume, theta + START_OFFSET).profile(2000)
     scene = clam3d.Scene(volume, theta)
-    clam3d.solve(scene, edge_length=h, initial=start)  # warm: kernels compiled / loaded
+    clam3d.solve_mesh(scene, edge_length=h, initial=start)  # warm: kernels compiled / loaded
     times = []
     for _ in range(repeat):
-        eq = clam3d.solve(scene, edge_length=h, initial=start)
+        eq = clam3d.solve_mesh(scene, edge_length=h, initial=start)
         times.append(eq.wall_time)
     return exact, eq, float(np.median(times))
 
@@ -135,7 +135,7 @@ def main():
     if not args.no_compile:
         print()
         ct = compile_times()
-        warm = [clam3d.solve(clam3d.Scene(100.0, 20.0), edge_length=0.35).wall_time
+        warm = [clam3d.solve_mesh(clam3d.Scene(100.0, 20.0), edge_length=0.35).wall_time
                 for _ in range(3)]
         print("small solve, (100, 20) at h = 0.35, default start:")
         print(f"  fresh process, empty numba cache : solve {ct['cold cache'][0]:.2f} s "

@@ -3,15 +3,22 @@
 Reduced units: fiber radius 1, surface tension 1, contact angles in degrees.
 
     >>> import clam3d
-    >>> eq = clam3d.solve(clam3d.Scene(volume=100.0, contact_angle=20.0))
+    >>> eq = clam3d.solve(clam3d.Scene(volume=100.0, contact_angle=20.0), method="mesh")
     >>> eq.converged, eq.morphology
     (True, 'barrel')
 
-Importing clam3d compiles nothing: the numba kernels (clam3d._kernels) compile, or load from the
-on-disk cache, on first use.
+``clam3d.choose(scene)`` says which method answers a scene and why; ``clam3d.solve`` follows
+it (method="auto") or runs the one forced. Importing clam3d compiles nothing: the numba
+kernels (clam3d._kernels) compile, or load from the on-disk cache, on first use.
 """
 
-from .scene import Scene
-from .solve import Equilibrium, solve
+from .evolver import run_evolver, to_evolver
+from .export import write_mesh
+from .front import Choice, choose, solve
+from .meshsolve import solve_mesh
+from .plot import plot
+from .result import Equilibrium
+from .scene import Scene, SIScales
 
-__all__ = ["Equilibrium", "Scene", "solve"]
+__all__ = ["Choice", "Equilibrium", "SIScales", "Scene", "choose", "plot", "run_evolver",
+           "solve", "solve_mesh", "to_evolver", "write_mesh"]

@@ -17,7 +17,7 @@ START_OFFSET = 10.0  # [deg] the start is the exact barrel of a larger angle: no
 def solved(request):
     volume, theta, h = request.param
     start = barrel.from_volume(volume, theta + START_OFFSET).profile(2000)
-    eq = clam3d.solve(clam3d.Scene(volume, theta), edge_length=h, initial=start, refinements=2)
+    eq = clam3d.solve_mesh(clam3d.Scene(volume, theta), edge_length=h, initial=start, refinements=2)
     return barrel.from_volume(volume, theta), eq
 
 

@@ -9,7 +9,7 @@ import barrel
 from clam3d import _kernels
 from clam3d.mesh import (COLLAPSE_BELOW, SPLIT_ABOVE, _interior_pairs, collapse_short_edges,
                          flip_edges, revolve, smooth, split_long_edges, subdivide, upkeep)
-from clam3d.solve import morphology
+from clam3d.meshsolve import morphology
 
 
 def _closed_polyhedron(seed=0):

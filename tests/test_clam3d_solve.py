@@ -1,4 +1,4 @@
-"""clam3d.Scene validation and clam3d.solve's contract: complete, reproducible, never NaN."""
+"""clam3d.Scene validation and the mesh solver's contract: complete, reproducible, never NaN."""
 
 import math
 
@@ -8,6 +8,7 @@ import pytest
 import barrel
 import clam3d
 from clam3d.mesh import revolve
+from clam3d.meshsolve import DEFAULT_TOL
 
 
 @pytest.mark.parametrize("kwargs, name", [
@@ -42,9 +43,9 @@ def test_scene_is_frozen_and_copies():
 
 
 def test_solve_default_is_complete_and_accurate():
-    eq = clam3d.solve(clam3d.Scene(100.0, 20.0))
+    eq = clam3d.solve_mesh(clam3d.Scene(100.0, 20.0))
     exact = barrel.from_volume(100.0, 20.0)
-    assert eq.converged and eq.residual <= clam3d.solve.__globals__["DEFAULT_TOL"]
+    assert eq.converged and eq.residual <= DEFAULT_TOL
     assert eq.method == "mesh" and eq.reason and eq.morphology == "barrel"
     assert eq.edge_length == 0.25 and eq.tol == 1e-9  # the documented defaults
     # documented default accuracy: about 1e-3 relative energy at h = 0.25 (C h^2, C ~ 0.017)
@@ -61,8 +62,8 @@ def test_solve_default_is_complete_and_accurate():
 
 def test_same_input_same_output():
     scene = clam3d.Scene(60.0, 25.0)
-    a = clam3d.solve(scene, edge_length=0.3)
-    b = clam3d.solve(scene, edge_length=0.3)
+    a = clam3d.solve_mesh(scene, edge_length=0.3)
+    b = clam3d.solve_mesh(scene, edge_length=0.3)
     # no randomness anywhere: bit-identical
     assert a.energy == b.energy and a.pressure == b.pressure
     assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
@@ -70,7 +71,7 @@ def test_same_input_same_output():
 
 def test_iteration_limit_gives_unconverged_result_not_nan():
     start = barrel.from_volume(100.0, 40.0).profile(1000)
-    eq = clam3d.solve(clam3d.Scene(100.0, 20.0), edge_length=0.3, initial=start,
+    eq = clam3d.solve_mesh(clam3d.Scene(100.0, 20.0), edge_length=0.3, initial=start,
                       max_gradient_steps=1, max_newton_steps=1)
     assert not eq.converged
     assert math.isfinite(eq.residual) and eq.residual > eq.tol
@@ -81,7 +82,7 @@ def test_iteration_limit_gives_unconverged_result_not_nan():
 def test_solve_accepts_a_mesh_start():
     exact = barrel.from_volume(80.0, 30.0)
     mesh = revolve(*barrel.from_volume(80.0, 45.0).profile(1000), 0.35)
-    eq = clam3d.solve(clam3d.Scene(80.0, 30.0), edge_length=0.35, initial=mesh)
+    eq = clam3d.solve_mesh(clam3d.Scene(80.0, 30.0), edge_length=0.35, initial=mesh)
     assert eq.converged
     # one level at h = 0.35: the O(h^2) error, C ~ 0.03 for this small drop
     assert abs(eq.energy / exact.energy - 1) < 0.03 * 0.35**2 * 1.5
@@ -92,7 +93,7 @@ def test_solve_accepts_a_mesh_start():
                                            (50.0, 70.0)])
 def test_hard_corners_converge_or_say_why(volume, theta):
     # drops barely thicker than the fiber, huge drops, near-complete wetting, larger angles
-    eq = clam3d.solve(clam3d.Scene(volume, theta), max_time=60.0)
+    eq = clam3d.solve_mesh(clam3d.Scene(volume, theta), max_time=60.0)
     exact = barrel.from_volume(volume, theta)
     assert math.isfinite(eq.energy) and math.isfinite(eq.residual)
     assert eq.converged, eq.reason
@@ -106,7 +107,7 @@ def test_near_complete_wetting_is_a_stated_outcome(theta):
     # Below about 4 deg the discrete contact line creeps (the first ring of triangles flattens
     # onto the fiber) and Newton may stall before 1e-9: the result must then say so, and still
     # carry finite numbers as close to the exact barrel as the resolution allows.
-    eq = clam3d.solve(clam3d.Scene(100.0, theta), max_time=60.0)
+    eq = clam3d.solve_mesh(clam3d.Scene(100.0, theta), max_time=60.0)
     exact = barrel.from_volume(100.0, theta)
     assert math.isfinite(eq.energy) and math.isfinite(eq.residual)
     assert eq.converged or (eq.residual > eq.tol and "stalled" in eq.reason)
@@ -119,11 +120,11 @@ def test_bad_solve_arguments():
     with pytest.raises(ValueError, match="method"):
         clam3d.solve(scene, method="magic")
     with pytest.raises(ValueError, match="edge_length"):
-        clam3d.solve(scene, edge_length=-1.0)
+        clam3d.solve_mesh(scene, edge_length=-1.0)
     with pytest.raises(ValueError, match="tol"):
-        clam3d.solve(scene, tol=float("nan"))
+        clam3d.solve_mesh(scene, tol=float("nan"))
     with pytest.raises(NotImplementedError, match="clamshell"):
-        clam3d.solve(scene.with_shape("clamshell"))
+        clam3d.solve_mesh(scene.with_shape("clamshell"))
 
 
 def test_import_compiles_nothing():
@@ -154,7 +155,7 @@ def test_no_face_turns_over_and_no_vertex_enters_the_fiber_during_a_solve():
     def watch(stage, mesh, residual):
         states.append((stage, mesh))
 
-    eq = clam3d.solve(clam3d.Scene(100.0, 20.0), edge_length=0.2, initial=start, callback=watch)
+    eq = clam3d.solve_mesh(clam3d.Scene(100.0, 20.0), edge_length=0.2, initial=start, callback=watch)
     assert eq.converged
     stages = {stage for stage, _ in states}
     assert {"gradient", "newton", "upkeep", "refine"} <= stages

@@ -1,8 +1,7 @@
-"""solve(scene) -> Equilibrium: the front door of the 3D solver."""
+"""solve_mesh(scene) -> Equilibrium: the triangulated-surface route of clam3d.solve."""
 
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -11,9 +10,8 @@ import barrel
 from .energy import Energy
 from .mesh import Mesh, contact_loops, revolve, subdivide
 from .newton import minimise
+from .result import Equilibrium
 from .scene import Scene
-
-METHODS = ("mesh",)
 
 #: Default target edge length [fiber radii]: DEFAULT_PER_THICKNESS times the drop's thickness,
 #: at least DEFAULT_EDGE_LENGTH, at most COARSEST_EDGE_LENGTH, and resolving the drop
@@ -36,82 +34,6 @@ COARSE_TOL = 1e-7
 FIRST_LEVEL_UPKEEP_ROUNDS = 2
 #: Samples of the starting meridian handed to the mesher.
 PROFILE_SAMPLES = 2000
-
-
-@dataclass(frozen=True)
-class Equilibrium:
-    """A converged (or not) equilibrium of the liquid surface, reduced units.
-
-    Attributes
-    ----------
-    energy : float
-        E = A_LV - cos(theta) A_SL + Bo G [gamma r^2].
-    pressure : float
-        Laplace pressure, the volume constraint's Lagrange multiplier [gamma / r].
-    volume : float
-        Volume enclosed by the mesh [r^3].
-    area_lv, area_sl : float
-        Liquid-vapour and wetted (solid-liquid) areas [r^2].
-    length : float
-        Wetted length: extent of the contact line along the fiber axis [r].
-    thickness : float
-        Largest distance of the liquid surface from the fiber surface [r].
-    morphology : str
-        "barrel" (contact loops around the fiber), "clamshell" (one loop not around it) or
-        "other", read from the contact line's topology.
-    vertices : (n, 3) float64
-        Mesh vertices [r].
-    faces : (m, 3) int64
-        Triangles, oriented out of the liquid.
-    contact_loops : tuple of (k,) int64 arrays
-        Ordered vertex indices of each contact loop.
-    converged : bool
-        Whether the KKT residual reached tol.
-    residual : float
-        KKT residual reached [gamma / r].
-    iterations : int
-        gradient_steps + newton_steps.
-    gradient_steps, newton_steps : int
-    newton_residuals : tuple of float
-        Residual after each Newton step.
-    wall_time : float
-        Seconds spent in solve [s].
-    method : str
-        Which solver produced it.
-    reason : str
-        Why that method, and why it stopped.
-    edge_length, tol : float
-        The accuracy knobs used [r], [gamma / r].
-    levels : tuple of dict
-        The nested-iteration sequence, coarsest first: for each level its ``edge_length``,
-        ``triangles``, ``energy``, ``pressure``, ``length``, ``thickness``, ``residual`` and
-        ``newton_steps`` (material for convergence plots and Richardson estimates; coarse levels
-        are converged to max(tol, COARSE_TOL)).
-    """
-
-    energy: float
-    pressure: float
-    volume: float
-    area_lv: float
-    area_sl: float
-    length: float
-    thickness: float
-    morphology: str
-    vertices: np.ndarray
-    faces: np.ndarray
-    contact_loops: tuple
-    converged: bool
-    residual: float
-    iterations: int
-    gradient_steps: int
-    newton_steps: int
-    newton_residuals: tuple
-    wall_time: float
-    method: str
-    reason: str
-    edge_length: float
-    tol: float
-    levels: tuple
 
 
 def morphology(mesh):
@@ -153,16 +75,13 @@ def default_edge_length(scene):
     return min(h, COARSEST_EDGE_LENGTH, _resolving_edge_length(exact))
 
 
-def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
-          refinements=None, max_gradient_steps=10, max_newton_steps=100, max_time=600.0,
-          callback=None):
+def solve_mesh(scene, edge_length=None, tol=None, *, initial=None, refinements=None,
+               max_gradient_steps=10, max_newton_steps=100, max_time=600.0, callback=None):
     """Equilibrium shape of a drop on a fiber by 3D surface-energy minimisation.
 
     Parameters
     ----------
     scene : Scene
-    method : str
-        "mesh" (the triangulated-surface minimiser; the only method so far).
     edge_length : float, optional
         Target edge length h [r]; the energy error falls like h^2. Default
         (default_edge_length): 0.13 times the exact barrel's thickness, clipped to [0.25, 0.8],
@@ -203,8 +122,6 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
     start = time.perf_counter()
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a clam3d.Scene, got {type(scene).__name__}")
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if scene.shape != "barrel":
         raise NotImplementedError(f"shape={scene.shape!r}: only barrels are meshed so far")
     h = default_edge_length(scene) if edge_length is None else float(edge_length)
@@ -253,7 +170,7 @@ def solve(scene, method="mesh", edge_length=None, tol=None, *, initial=None,
         if callback is not None:
             callback("refine", mesh, float("nan"))
     terms = energy.terms(mesh)
-    reason = ("method 'mesh' requested; " + result.reason
+    reason = (result.reason
               + ("" if final else f" on the level with edge length {level_h:g}"))
     return Equilibrium(
         energy=float(terms["energy"]), pressure=result.pressure, volume=float(terms["volume"]),

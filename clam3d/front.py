@@ -1,0 +1,213 @@
+"""The front door: choose the cheapest method that answers a scene, say why, and run it.
+
+``choose(scene)`` is a small explicit rule set, pure and cheap; ``solve(scene)`` follows it.
+Effects enter only when the scene has them: no mesh when a closed form or an axisymmetric ODE
+answers the question, no gravity term when Bo = 0.
+"""
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import barrel
+
+from .meshsolve import solve_mesh
+from .result import Equilibrium
+from .scene import Scene
+
+METHODS = ("auto", "closed_form", "vertical_shooting", "mesh")
+
+#: |component| of the gravity direction below which it counts as zero (horizontal or
+#: vertical fiber); gravity directions are normalised, so this is a pure angle (~2e-7 deg).
+AXIS_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Choice:
+    """Which method answers a scene, why, and which physical effects it includes.
+
+    Attributes
+    ----------
+    method : str
+        "closed_form" (Carroll's exact barrel), "vertical_shooting" (axisymmetric ODE with
+        hydrostatics and hysteresis), "mesh" (3D minimiser), "compare" (shape="auto": several
+        candidates), "slides" (no static state exists) or "unsupported" (not modelled yet).
+    reason : str
+        One sentence a user can read.
+    effects : tuple of str
+        Effects the method includes: "surface tension", "wetting", "gravity", "hysteresis".
+    """
+
+    method: str
+    reason: str
+    effects: tuple
+
+
+def choose(scene):
+    """The method that answers ``scene``, and why (no computation beyond a comparison).
+
+    Rules, in order:
+
+    1. Gravity with a component along the fiber and no hysteresis: no static state (the two
+       contact lines pull equally and oppositely; nothing balances the axial weight) -> "slides".
+    2. Vertical fiber with hysteresis: the barrel is axisymmetric -> "vertical_shooting" if
+       Bo V_R <= 2 pi (cos(receding) - cos(advancing)), else "slides".
+    3. Fiber neither horizontal nor vertical, with hysteresis -> "unsupported".
+    4. No gravity and a barrel -> "closed_form".
+    5. shape="auto" -> "compare" the candidates; otherwise -> "mesh".
+    """
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a clam3d.Scene, got {type(scene).__name__}")
+    gravity = scene.bond > 0.0
+    axial = abs(scene.axial_gravity) > AXIS_TOL
+    vertical = gravity and math.hypot(scene.gravity[1], scene.gravity[2]) <= AXIS_TOL
+    effects = ["surface tension", "wetting"] + (["gravity"] if gravity else [])
+    if axial and not scene.has_hysteresis:
+        return Choice("slides", (
+            f"gravity has a component {scene.gravity[0]:+.3g} along the fiber and the scene has a "
+            "single Young angle: the two contact lines pull equally and oppositely, nothing "
+            "balances the axial weight, so the drop slides (give advancing_angle and "
+            "receding_angle to model hysteresis)"), tuple(effects))
+    if scene.has_hysteresis:
+        effects.append("hysteresis")
+    if vertical:
+        if scene.shape == "clamshell":
+            return Choice("unsupported", (
+                "a clamshell on a vertical fiber with hysteresis is not modelled: it needs a "
+                "contact-angle range along a non-axisymmetric contact line"), tuple(effects))
+        held = barrel.sliding_volume(scene.advancing_angle, scene.receding_angle, scene.bond)
+        if scene.volume > held:
+            return Choice("slides", (
+                f"vertical fiber: Bo V_R = {scene.bond * scene.volume:.4g} exceeds "
+                f"2 pi (cos(receding) - cos(advancing)) = {scene.bond * held:.4g}, the most "
+                f"hysteresis can hold; drops above V_R = {held:.4g} slide"), tuple(effects))
+        return Choice("vertical_shooting", (
+            "vertical fiber with hysteresis: the barrel is axisymmetric, bottom contact line at "
+            "the advancing angle, top angle from the axial force balance; an ODE shooting "
+            "answers it, no mesh"), tuple(effects))
+    if axial:
+        return Choice("unsupported", (
+            "a fiber tilted between horizontal and vertical with hysteresis is not modelled yet: "
+            "it needs a contact-angle range along a non-axisymmetric contact line (pinning), "
+            "which the mesh solver does not have"), tuple(effects))
+    if scene.has_hysteresis:
+        effects.remove("hysteresis")  # gravity across the fiber pulls no contact line along it
+    if not gravity and scene.shape == "barrel":
+        return Choice("closed_form", (
+            "no gravity and a barrel: Carroll's exact solution (elliptic integrals) answers it, "
+            "no mesh"), tuple(effects))
+    if scene.shape == "auto":
+        what = "the exact barrel and a meshed clamshell" if not gravity else \
+            "a meshed barrel and a meshed clamshell"
+        return Choice("compare", (
+            f"shape='auto': {what} are compared; the stable state of lower energy is returned"),
+            tuple(effects))
+    return Choice("mesh", (
+        f"a {scene.shape}" + (" under gravity across the fiber" if gravity else "")
+        + " is not axisymmetric: the 3D mesh minimiser, with energy terms "
+        + ", ".join(effects)), tuple(effects))
+
+
+def solve(scene, method="auto", **options):
+    """Solve a scene by the method :func:`choose` picks, or by the one forced.
+
+    Parameters
+    ----------
+    scene : Scene
+    method : str
+        "auto" (follow :func:`choose`), or force "closed_form", "vertical_shooting" or "mesh"
+        (for cross-checks; a forced method must be able to pose the scene).
+    **options
+        Passed to the mesh solver (edge_length, tol, initial, refinements, max_time,
+        callback, ...) and, for vertical_shooting, ``rtol``.
+
+    Returns
+    -------
+    Equilibrium
+        With ``method``, ``reason`` and ``effects``. For a scene that slides, an Equilibrium
+        with morphology "none", NaN geometry, ``converged=True`` (the answer is exact) and the
+        sliding volume where one exists.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    choice = choose(scene)
+    if method == "auto":
+        if choice.method == "unsupported":
+            raise NotImplementedError(choice.reason)
+        method = choice.method
+        reason = choice.reason
+    else:
+        reason = f"method {method!r} forced (the chooser would pick {choice.method!r}: {choice.reason})"
+    effects = choice.effects
+    if method == "slides":
+        return _slides(scene, reason, effects)
+    if method == "closed_form":
+        return _closed_form(scene, reason, effects)
+    if method == "vertical_shooting":
+        return _vertical(scene, reason, effects, options.get("rtol", 1e-10))
+    if method == "compare":
+        return _compare(scene, reason, effects, options)
+    eq = solve_mesh(scene, **options)
+    return replace(eq, method="mesh", reason=f"{reason}; {eq.reason}", effects=effects,
+                   scene=scene)
+
+
+def _closed_form(scene, reason, effects):
+    if scene.bond > 0.0:
+        raise ValueError("method 'closed_form' needs bond = 0 (Carroll's barrel has no gravity)")
+    if scene.shape == "clamshell":
+        raise ValueError("method 'closed_form' answers barrels only, got shape='clamshell'")
+    t0 = time.perf_counter()
+    b = barrel.from_volume(scene.volume, scene.contact_angle)
+    return Equilibrium(
+        energy=b.energy, pressure=b.pressure, volume=b.volume, area_lv=b.area_lv,
+        area_sl=b.area_sl, length=b.length, thickness=b.thickness, morphology="barrel",
+        converged=True, residual=abs(b.volume / scene.volume - 1.0), iterations=0,
+        wall_time=time.perf_counter() - t0, method="closed_form", reason=reason,
+        effects=effects, centroid=(0.0, 0.0, 0.0), stable=None,
+        contact_angles=(scene.contact_angle, scene.contact_angle), scene=scene)
+
+
+def _vertical(scene, reason, effects, rtol):
+    if not scene.has_hysteresis:
+        raise ValueError("method 'vertical_shooting' needs advancing_angle and receding_angle")
+    vb = barrel.vertical_barrel(scene.volume, scene.advancing_angle, scene.receding_angle,
+                                scene.bond, rtol=rtol)
+    return Equilibrium(
+        energy=vb.energy, pressure=vb.pressure, volume=vb.volume, area_lv=vb.area_lv,
+        area_sl=vb.area_sl, length=vb.length, thickness=vb.thickness, morphology="barrel",
+        converged=bool(vb.converged), residual=vb.residual, iterations=vb.iterations,
+        wall_time=vb.wall_time, method="vertical_shooting",
+        reason=reason + "; x measured up the fiber from the bottom contact line",
+        effects=effects, centroid=(vb.centroid_x, 0.0, 0.0),
+        contact_angles=(vb.bottom_angle, vb.top_angle), scene=scene,
+        sliding_volume=vb.sliding_volume)
+
+
+def _slides(scene, reason, effects):
+    held = None
+    if scene.has_hysteresis and scene.bond > 0.0:
+        held = barrel.sliding_volume(scene.advancing_angle, scene.receding_angle, scene.bond)
+    nan = math.nan
+    return Equilibrium(
+        energy=nan, pressure=nan, volume=scene.volume, area_lv=nan, area_sl=nan, length=nan,
+        thickness=nan, morphology="none", converged=True, residual=0.0, iterations=0,
+        wall_time=0.0, method="slides", reason=reason, effects=effects, scene=scene,
+        sliding_volume=held)
+
+
+def _compare(scene, reason, effects, options):
+    """shape='auto': solve each candidate; return the stable one of lowest energy."""
+    candidates = []
+    for shape in ("barrel", "clamshell"):
+        sub = scene.with_shape(shape)
+        sub_choice = choose(sub)
+        candidates.append(solve(sub, **options) if sub_choice.method == "mesh"
+                          else solve(sub))
+    usable = [c for c in candidates if c.converged and c.stable is not False]
+    pool = usable or candidates
+    best = min(pool, key=lambda c: c.energy)
+    summary = "; ".join(f"{c.morphology}: E = {c.energy:.6g}"
+                        + ("" if c.converged else " (not converged)")
+                        + (" (unstable)" if c.stable is False else "") for c in candidates)
+    return replace(best, reason=f"{reason} ({summary})", effects=effects, scene=scene)
