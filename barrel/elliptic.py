@@ -27,6 +27,7 @@ formula subtracts two nearly equal numbers::
     A_LV   = 4 pi (n + a) (n K1 + a^2 J1 / n)                 liquid-vapour area
     E      = 4 pi (n + a) ((n - c) K1 - a sin^2(theta) J1 / (n (n - c)))
     V      = 2 pi (n - a) (n + a)^2 / n * I_V,  I_V = int (s^2 - sin^2)(n - (n - a) sin^2)/Delta
+    S      = 4 int_0^phi_m (n Delta - 1)(n Delta + a/Delta) dphi       projected area (shadow)
     p      = 2 (n - c)/(n^2 - 1)
 
 I_V reduces to F, J1 and an elementary term, but that reduction cancels digits when k -> 0
@@ -85,6 +86,10 @@ class Barrel:
     energy : area_lv - cos(theta) area_sl, in units of gamma r^2 [-]
     thickness : reduced maximal thickness n - 1 [-]
     has_inflection : whether the meridian has an inflection point (a n > 1) [bool]
+    projected_area : shadow of the liquid, fiber excluded, on a plane through the axis / r^2 [-]
+        (what a flow across the fiber sees). For theta > 90 deg the meridian overhangs the dry
+        fiber near the contact line; the shadow then follows the outer envelope, which ends at
+        the vertical tangent r^2 = -a n (phi_m), not at the contact line.
     """
 
     n: object
@@ -98,6 +103,7 @@ class Barrel:
     energy: object
     thickness: object
     has_inflection: object
+    projected_area: object
 
     def profile(self, num=200):
         """Meridian of the drop from one contact line to the other.
@@ -304,6 +310,41 @@ def _bernstein_rho(phi1, m):
     return np.maximum(np.abs(z + root), np.abs(z - root))
 
 
+def _shadow_integral(g):
+    """I_S = int_0^phi_m (n Delta - 1)(n Delta + a/Delta) dphi, a quarter of the shadow area."""
+    n, a, m, nma, npa, c = g["n"], g["a"], g["m"], g["nma"], g["npa"], g["c"]
+    overhang = c < 0.0
+    # envelope end: vertical tangent, sin^2 = n/(n - a), cos^2 = -a/(n - a), where theta > 90
+    ssq = np.where(overhang, n / nma, g["s1sq"])
+    xsq = np.where(overhang, -a / nma, g["x"])
+    phim = np.arctan2(np.sqrt(ssq), np.sqrt(xsq))
+    s1sq = g["s1sq"]
+    out = np.empty(np.shape(m))
+    small = _bernstein_rho(phim, m) >= GAUSS_MIN_RHO
+    big = ~small
+    if big.any():
+        # n^2 int Delta^2 + a n phi - n E - a F, with int Delta^2 = phi - m (phi - sin cos)/2
+        nb, ab, mb, pb = n[big], a[big], m[big], phim[big]
+        sb, xb = np.sqrt(ssq[big]), xsq[big]
+        yb = 1.0 - mb * ssq[big]
+        Fb = sb * elliprf(xb, yb, 1.0)
+        Eb = Fb - mb * sb * ssq[big] * elliprd(xb, yb, 1.0) / 3.0
+        d2 = pb - 0.5 * mb * (pb - sb * np.sqrt(xb))
+        out[big] = nb * nb * d2 + ab * nb * pb - nb * Eb - ab * Fb
+    if small.any():
+        # positive factors: (n Delta - 1)(n Delta + a/Delta)
+        #   = (n - a)(n + a)^2 (s1^2 - sin^2)(n - (n - a) sin^2) / (n Delta (n Delta + 1))
+        ns, ms, nmas, s1s = n[small], m[small], nma[small], s1sq[small]
+        half = 0.5 * phim[small]
+        acc = np.zeros(ms.shape)
+        for xi, wi in zip(_GL_X, _GL_W):
+            sin2 = np.sin(half * (1.0 + xi)) ** 2
+            nd = ns * np.sqrt(1.0 - ms * sin2)
+            acc += wi * (s1s - sin2) * (ns - nmas * sin2) / (nd * (nd + 1.0))
+        out[small] = nmas * npa[small] ** 2 * half * acc
+    return out
+
+
 def _volume(eps, theta):
     """Reduced volume for thickness eps and angle theta [rad] (1-d arrays)."""
     g = _geometry(eps, theta)
@@ -328,6 +369,7 @@ def _barrel(eps, theta_deg):
         "length": length, "volume": volume, "area_lv": area_lv,
         "area_sl": 2.0 * np.pi * length, "energy": energy, "thickness": eps1,
         "has_inflection": a * n > 1.0,
+        "projected_area": 4.0 * _shadow_integral(g),
     }
     out = {}
     for key, val in fields.items():

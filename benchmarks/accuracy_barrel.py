@@ -15,7 +15,7 @@ import barrel
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 from reference import barrel_reference  # noqa: E402
 
-QUANTITIES = ("length", "volume", "area_lv", "area_sl", "energy")
+QUANTITIES = ("length", "volume", "area_lv", "area_sl", "energy", "projected_area")
 
 
 def worst(eps_values, angles):

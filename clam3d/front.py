@@ -164,7 +164,7 @@ def _closed_form(scene, reason, effects):
         area_sl=b.area_sl, length=b.length, thickness=b.thickness, morphology="barrel",
         converged=True, residual=abs(b.volume / scene.volume - 1.0), iterations=0,
         wall_time=time.perf_counter() - t0, method="closed_form", reason=reason,
-        effects=effects, centroid=(0.0, 0.0, 0.0), stable=None,
+        effects=effects, centroid=(0.0, 0.0, 0.0), projected_area=b.projected_area,
         contact_angles=(scene.contact_angle, scene.contact_angle), scene=scene)
 
 

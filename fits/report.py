@@ -15,6 +15,7 @@ BARREL_COLUMNS = {
     "area_lv": "area_lv [r^2]",
     "area_sl": "area_sl [r^2]",
     "energy": "energy [gamma r^2]",
+    "projected_area": "projected_area [r^2]",
     "has_inflection": "has_inflection",
 }
 

@@ -47,9 +47,25 @@ def barrel_reference(eps, theta_deg):
         half = quad(lambda r, w: (r * r + a * n) * w)
         vol = 2 * mp.pi * quad(lambda r, w: (r * r - 1) * (r * r + a * n) * w)
         alv = 4 * mp.pi * (n + a) * quad(lambda r, w: r * r * w)
+        # Shadow on a plane through the axis: the outer envelope, from r = n down to the
+        # contact line, or to the vertical tangent r^2 = -a n where the meridian overhangs.
+        if c < 0:
+            r_lo = mp.sqrt(-a * n)
+            top = n - r_lo
+
+            def env(tau):
+                sn, cs = mp.sin(tau), mp.cos(tau)
+                r = n - top * sn * sn
+                root = mp.sqrt((n + r) * (r + a) * (r_lo - a + top * cs * cs))
+                return r, 2 * mp.sqrt(top) * cs / root
+
+            shadow = 4 * mp.quad(lambda t: (lambda r, w: (r - 1) * (r * r + a * n) * w)(*env(t)),
+                                 [0, mp.pi / 4, mp.pi / 2])
+        else:
+            shadow = 4 * quad(lambda r, w: (r - 1) * (r * r + a * n) * w)
         length = 2 * half
         asl = 2 * mp.pi * length
         return {
             "length": length, "volume": vol, "area_lv": alv, "area_sl": asl,
-            "energy": alv - c * asl,
+            "energy": alv - c * asl, "projected_area": shadow,
         }

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 import barrel
 from reference import barrel_reference
 
-QUANTITIES = ("length", "volume", "area_lv", "area_sl", "energy")
+QUANTITIES = ("length", "volume", "area_lv", "area_sl", "energy", "projected_area")
 
 
 def worst_error(eps_values, angles):
@@ -187,9 +187,10 @@ volumes = st.floats(min_value=1e-6, max_value=1e9)
 @given(n=apex, theta=angle, factor=st.floats(min_value=1.0 + 1e-6, max_value=10.0))
 def test_property_finite_positive_and_increasing(n, theta, factor):
     b = barrel.from_apex(n, theta)
-    for q in ("pressure", "length", "volume", "area_lv", "area_sl", "energy"):
+    for q in ("pressure", "length", "volume", "area_lv", "area_sl", "energy", "projected_area"):
         assert np.isfinite(getattr(b, q)), q
     assert b.length > 0 and b.volume > 0 and b.area_lv > 0 and b.energy > 0
+    assert b.projected_area > 0
     assert barrel.from_apex(n * factor, theta).volume > b.volume
 
 
