@@ -198,16 +198,21 @@ def _slides(scene, reason, effects):
 
 def _compare(scene, reason, effects, options):
     """shape='auto': solve each candidate; return the stable one of lowest energy."""
-    candidates = []
+    candidates, missing = [], []
     for shape in ("barrel", "clamshell"):
         sub = scene.with_shape(shape)
-        sub_choice = choose(sub)
-        candidates.append(solve(sub, **options) if sub_choice.method == "mesh"
-                          else solve(sub))
+        try:
+            candidates.append(solve(sub, **options) if choose(sub).method == "mesh"
+                              else solve(sub))
+        except NotImplementedError as exc:
+            missing.append(f"{shape} not available: {exc}")
+    if not candidates:
+        raise NotImplementedError("; ".join(missing))
     usable = [c for c in candidates if c.converged and c.stable is not False]
     pool = usable or candidates
     best = min(pool, key=lambda c: c.energy)
     summary = "; ".join(f"{c.morphology}: E = {c.energy:.6g}"
                         + ("" if c.converged else " (not converged)")
                         + (" (unstable)" if c.stable is False else "") for c in candidates)
+    summary = "; ".join([summary] + missing)
     return replace(best, reason=f"{reason} ({summary})", effects=effects, scene=scene)

@@ -1,16 +1,24 @@
 """The ``fiberdrop`` command line.
 
-Exit status: 0 on success, 2 on bad input (one line on stderr, no traceback).
+Exit status: 0 on success, 2 on bad input or a scene the toolkit does not model (one line on
+stderr, no traceback), 3 when a solve did not converge.
 """
 
 import argparse
+import json
+import math
 import sys
+import time
 
 import numpy as np
 
 import barrel
 
 from . import report
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+EXIT_NOT_CONVERGED = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -43,7 +51,166 @@ def build_parser():
                    help="Young contact angle in degrees, [0, 180) (default 30)")
     p.add_argument("--csv", metavar="PATH", help="write the table as CSV ('-' for stdout)")
     p.set_defaults(func=_cmd_barrel)
+
+    p = sub.add_parser(
+        "solve",
+        help="one drop: the cheapest method that answers it (closed form, ODE or mesh)",
+        description="Solve one scene. The method is chosen from the scene (and said why): "
+        "Carroll's closed form for a barrel without gravity, ODE shooting on a vertical fiber "
+        "with hysteresis, 'slides' when no static state exists, else the 3D mesh minimiser.",
+    )
+    p.add_argument("--volume", type=float, default=37.8, metavar="V_R",
+                   help="reduced volume V/r^3 (default 37.8)")
+    p.add_argument("--contact-angle", type=float, default=30.0, metavar="DEG",
+                   help="Young contact angle [deg] (default 30)")
+    p.add_argument("--bond", type=float, default=0.0, help="Bond number rho g r^2/gamma "
+                   "(default 0; with --si it is computed from the fluid and fiber)")
+    p.add_argument("--tilt", type=float, default=0.0, metavar="DEG",
+                   help="fiber angle from horizontal [deg], 0..90 (90 = vertical fiber)")
+    p.add_argument("--shape", choices=("auto", "barrel", "clamshell"), default="auto",
+                   help="morphology (default auto: the stable state of lowest energy)")
+    p.add_argument("--advancing", type=float, metavar="DEG", help="advancing angle [deg]")
+    p.add_argument("--receding", type=float, metavar="DEG", help="receding angle [deg]")
+    p.add_argument("--method", default="auto",
+                   choices=("auto", "closed_form", "vertical_shooting", "mesh"),
+                   help="force a method (default auto)")
+    p.add_argument("--edge-length", type=float, metavar="H",
+                   help="mesh edge length [r] (mesh method; default chosen from the drop)")
+    p.add_argument("--max-time", type=float, metavar="S",
+                   help="wall-time budget of a mesh solve [s] (default 600)")
+    si = p.add_argument_group("SI units (--volume stays V/r^3; SI values are reported too)")
+    si.add_argument("--si", action="store_true", help="take Bo from the fluid and fiber below")
+    si.add_argument("--radius", type=float, default=4e-4, help="fiber radius [m] (4e-4)")
+    si.add_argument("--surface-tension", type=float, default=0.072, help="[N/m] (0.072)")
+    si.add_argument("--density", type=float, default=998.0, help="[kg/m^3] (998)")
+    si.add_argument("--gravity", type=float, default=9.81, help="[m/s^2] (9.81)")
+    out = p.add_argument_group("outputs")
+    out.add_argument("--json", metavar="PATH", help="write the full result as JSON")
+    out.add_argument("--mesh", metavar="PATH", help="write the surface (.ply, .obj or .vtk)")
+    out.add_argument("--plot", metavar="PATH", help="write a figure (axial, side, 3D view)")
+    p.set_defaults(func=_cmd_solve)
+
+    p = sub.add_parser("demo", help="the built-in demo: one scene of each kind; table, CSV, figure")
+    p.add_argument("--out", default="fiberdrop-demo", metavar="DIR",
+                   help="folder for demo.csv and demo.png (default ./fiberdrop-demo)")
+    p.set_defaults(func=_cmd_demo)
     return parser
+
+
+def _scene_from_args(args):
+    from clam3d import Scene
+
+    t = math.radians(args.tilt)
+    if not 0.0 <= args.tilt <= 90.0:
+        raise ValueError(f"tilt must be in [0, 90] degrees from horizontal, got {args.tilt}")
+    hyst = dict(advancing_angle=args.advancing, receding_angle=args.receding)
+    if args.si:
+        r = args.radius
+        if not r > 0:
+            raise ValueError(f"radius must be > 0 [m], got {r}")
+        return Scene.from_si(r, args.volume * r**3, args.contact_angle,
+                             surface_tension=args.surface_tension, density=args.density,
+                             gravity=args.gravity, tilt=args.tilt, shape=args.shape, **hyst)
+    gravity = (0.0 if args.tilt == 0.0 else -math.sin(t), 0.0,
+               0.0 if args.tilt == 90.0 else -math.cos(t))
+    return Scene(args.volume, args.contact_angle, bond=args.bond, gravity=gravity,
+                 shape=args.shape, **hyst)
+
+
+class _Progress:
+    """A one-line progress display on a terminal, for solves longer than about a second."""
+
+    DELAY = 1.0
+
+    def __init__(self, stream=sys.stderr):
+        self.stream = stream
+        self.active = stream.isatty()
+        self.start = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, stage, mesh, residual):
+        elapsed = time.perf_counter() - self.start
+        if not self.active or elapsed < self.DELAY:
+            return
+        res = "" if not math.isfinite(residual) else f"residual {residual:.2e}"
+        self.stream.write(f"\r  {elapsed:6.1f} s  {stage:<10} {len(mesh.faces):>7d} triangles"
+                          f"  {res:<20}")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self):
+        if self.shown:
+            self.stream.write("\r" + " " * 70 + "\r")
+            self.stream.flush()
+
+
+def _cmd_solve(args):
+    import clam3d
+
+    scene = _scene_from_args(args)
+    choice = clam3d.choose(scene)
+    options = {}
+    if args.edge_length is not None:
+        options["edge_length"] = args.edge_length
+    if args.max_time is not None:
+        if not args.max_time > 0:
+            raise ValueError(f"max-time must be > 0 seconds, got {args.max_time}")
+        options["max_time"] = args.max_time
+    progress = _Progress()
+    if choice.method in ("mesh", "compare") or args.method == "mesh":
+        options["callback"] = progress
+    try:
+        eq = clam3d.solve(scene, method=args.method, **options)
+    except NotImplementedError as exc:
+        print(f"fiberdrop: not supported: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    finally:
+        progress.close()
+    print(f"method:  {eq.method}")
+    print(f"reason:  {eq.reason}")
+    print(f"effects: {', '.join(eq.effects)}")
+    if eq.method == "slides":
+        print("answer:  the drop slides: no static state exists")
+        if eq.sliding_volume is not None:
+            print(f"sliding volume V_R = {eq.sliding_volume:.6g}")
+    else:
+        frame = eq.to_frame()
+        print(report.format_table(frame))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(eq.to_dict(), fh, indent=1)
+    if args.mesh:
+        from clam3d.export import write_mesh
+        from clam3d.plot import surface
+
+        v, f = surface(eq)
+        if v is None:
+            raise ValueError("--mesh: this result has no surface (the drop slides)")
+        write_mesh(args.mesh, v, f)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        clam3d.plot(eq).savefig(args.plot, dpi=110)
+    if not eq.converged:
+        print(f"fiberdrop: the solve did not converge (residual {eq.residual:.3g}): {eq.reason}",
+              file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
+
+
+def _cmd_demo(args):
+    from .demo import run_demo
+
+    t0 = time.perf_counter()
+    frame = run_demo(args.out, progress=lambda label: print(f"  solving: {label}", file=sys.stderr))
+    shown = frame.drop(columns=["reason"])
+    with np.errstate(all="ignore"):
+        print(shown.to_string(index=False, float_format=lambda v: f"{v:.6g}"))
+    print(f"\nwrote {args.out}/demo.csv and {args.out}/demo.png "
+          f"({time.perf_counter() - t0:.1f} s)")
+    failed = frame["converged"].eq(False).any()
+    return EXIT_NOT_CONVERGED if failed else EXIT_OK
 
 
 def _cmd_barrel(args):

@@ -47,6 +47,43 @@ def format_table(frame):
 
 
 def _fmt(value):
+    if value is None or isinstance(value, str):
+        return str(value)
     if isinstance(value, (bool, np.bool_)):
         return str(bool(value))
     return f"{value:.12g}"
+
+
+def summary_row(label, eq):
+    """One summary-table row for an Equilibrium."""
+    return {
+        "case": label, "method": eq.method, "morphology": eq.morphology,
+        "energy [gamma r^2]": eq.energy, "pressure [gamma/r]": eq.pressure,
+        "length [r]": eq.length, "thickness [r]": eq.thickness,
+        "projected_area [r^2]": eq.projected_area, "stable": eq.stable,
+        "converged": eq.converged, "wall_time [s]": round(eq.wall_time, 3),
+        "reason": eq.reason,
+    }
+
+
+def gallery(results):
+    """Figure with an axial and a side view of each (label, Equilibrium), one row each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from clam3d.plot import describe, draw_axial, draw_side, surface
+
+    rows = max(1, len(results))
+    fig, axes = plt.subplots(rows, 2, figsize=(10, 3.0 * rows), squeeze=False,
+                             gridspec_kw={"width_ratios": [1, 2.2]})
+    for (label, eq), (ax_a, ax_s) in zip(results, axes):
+        v, f = surface(eq)
+        draw_axial(ax_a, v, f)
+        draw_side(ax_s, v, f)
+        ax_a.set_title(label, fontsize=9, loc="left")
+        note = "slides: no static state" if eq.method == "slides" else describe(eq)
+        ax_s.set_title(f"{note}  [{eq.method}]", fontsize=9)
+    fig.tight_layout()
+    return fig
