@@ -147,9 +147,30 @@ def solve(scene, method="auto", **options):
         return _vertical(scene, reason, effects, options.get("rtol", 1e-10))
     if method == "compare":
         return _compare(scene, reason, effects, options)
+    if scene.has_hysteresis and choice.method in ("vertical_shooting", "slides") \
+            and scene.bond > 0.0:
+        if choice.method == "slides":
+            raise ValueError(f"no static state to mesh: {choice.reason}")
+        # one wetting coefficient per contact loop: bottom (lower x) at the advancing angle,
+        # top from the axial force balance, as for the shooting (DESIGN.md section 2)
+        options.setdefault("contact_angles", vertical_contact_angles(scene))
     eq = solve_mesh(scene, **options)
     return replace(eq, method="mesh", reason=f"{reason}; {eq.reason}", effects=effects,
                    scene=scene)
+
+
+def vertical_contact_angles(scene):
+    """(bottom, top) contact angles [deg] of a barrel on a vertical fiber on the verge of sliding.
+
+    The bottom contact line sits at the advancing angle; the top one follows from the exact
+    axial force balance 2 pi (cos(theta_top) - cos(theta_bottom)) = Bo V_R.
+    """
+    bottom = scene.advancing_angle
+    cos_top = math.cos(math.radians(bottom)) + scene.bond * scene.volume / (2.0 * math.pi)
+    if cos_top > 1.0:
+        raise ValueError(f"no static state: Bo V_R = {scene.bond * scene.volume:.4g} is more "
+                         "than any top contact angle can balance")
+    return bottom, math.degrees(math.acos(cos_top))
 
 
 def _closed_form(scene, reason, effects):
