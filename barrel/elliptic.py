@@ -291,13 +291,18 @@ def _volume_integral(g, F, J1):
         out[big] = n[big] * s1sq[big] * Fb - (2.0 * n[big] - g["c"][big]) * Jb + nma[big] * J2
     if small.any():
         ms, ns, nmas, s1s = m[small], n[small], nma[small], s1sq[small]
-        half = 0.5 * phi1[small]
-        acc = np.zeros(ms.shape)
-        for xi, wi in zip(_GL_X, _GL_W):
-            sin2 = np.sin(half * (1.0 + xi)) ** 2
-            acc += wi * (s1s - sin2) * (ns - nmas * sin2) / np.sqrt(1.0 - ms * sin2)
-        out[small] = half * acc
+        out[small] = _gauss_legendre(
+            phi1[small], lambda sin2: (s1s - sin2) * (ns - nmas * sin2) / np.sqrt(1.0 - ms * sin2))
     return out
+
+
+def _gauss_legendre(upper, integrand):
+    """int_0^upper integrand(sin^2 phi) dphi, GAUSS_NODES-point Gauss-Legendre, elementwise."""
+    half = 0.5 * upper
+    acc = np.zeros(np.shape(upper))
+    for xi, wi in zip(_GL_X, _GL_W):
+        acc += wi * integrand(np.sin(half * (1.0 + xi)) ** 2)
+    return half * acc
 
 
 def _bernstein_rho(phi1, m):
@@ -335,13 +340,12 @@ def _shadow_integral(g):
         # positive factors: (n Delta - 1)(n Delta + a/Delta)
         #   = (n - a)(n + a)^2 (s1^2 - sin^2)(n - (n - a) sin^2) / (n Delta (n Delta + 1))
         ns, ms, nmas, s1s = n[small], m[small], nma[small], s1sq[small]
-        half = 0.5 * phim[small]
-        acc = np.zeros(ms.shape)
-        for xi, wi in zip(_GL_X, _GL_W):
-            sin2 = np.sin(half * (1.0 + xi)) ** 2
+
+        def integrand(sin2):
             nd = ns * np.sqrt(1.0 - ms * sin2)
-            acc += wi * (s1s - sin2) * (ns - nmas * sin2) / (nd * (nd + 1.0))
-        out[small] = nmas * npa[small] ** 2 * half * acc
+            return (s1s - sin2) * (ns - nmas * sin2) / (nd * (nd + 1.0))
+
+        out[small] = nmas * npa[small] ** 2 * _gauss_legendre(phim[small], integrand)
     return out
 
 
