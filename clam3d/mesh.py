@@ -101,6 +101,37 @@ def contact_loops(edges):
     return loops
 
 
+def contact_crossings(mesh):
+    """Number of pairs of contact edges that cross in the unrolled (x, phi) plane.
+
+    Edges are straight in (x, phi); phi is periodic, so each edge is also tested against the
+    others shifted by +-2 pi. Zero for a simple contact line; a clamshell whose contact line has
+    closed round the fiber (its two sides met above it), or any folded contact line, has
+    crossings. Edges sharing a vertex do not count.
+    """
+    e = mesh.contact_edges
+    if len(e) < 4:
+        return 0
+    x = mesh.vertices[:, 0]
+    phi = mesh.phi
+    a = np.column_stack([x[e[:, 0]], phi[e[:, 0]]])
+    d = np.column_stack([x[e[:, 1]] - x[e[:, 0]], _wrap(phi[e[:, 1]] - phi[e[:, 0]])])
+    share = ((e[:, None, 0] == e[None, :, 0]) | (e[:, None, 0] == e[None, :, 1])
+             | (e[:, None, 1] == e[None, :, 0]) | (e[:, None, 1] == e[None, :, 1]))
+    den = d[:, None, 0] * d[None, :, 1] - d[:, None, 1] * d[None, :, 0]
+    parallel = den == 0.0
+    den = np.where(parallel, 1.0, den)
+    count = 0
+    for shift in (-2.0 * np.pi, 0.0, 2.0 * np.pi):
+        rx = a[None, :, 0] - a[:, None, 0]
+        ry = a[None, :, 1] + shift - a[:, None, 1]
+        t = (rx * d[None, :, 1] - ry * d[None, :, 0]) / den
+        u = (rx * d[:, None, 1] - ry * d[:, None, 0]) / den
+        hit = (t > 0.0) & (t < 1.0) & (u > 0.0) & (u < 1.0) & ~parallel & ~share
+        count += int(np.count_nonzero(hit))
+    return count // 2
+
+
 def _ring_zip(ring_a, ang_a, ring_b, ang_b):
     """Triangles joining two closed rings with increasing angles (zipper by angle)."""
     na, nb = len(ring_a), len(ring_b)
@@ -181,6 +212,9 @@ def revolve(x, r, edge_length):
 # Mesh upkeep. Edge-length band relative to the target h: split above, collapse below.
 SPLIT_ABOVE = 1.6
 COLLAPSE_BELOW = 0.5
+# A face on a contact edge whose free vertex lies this close to the fiber (height above it,
+# in edge lengths of the contact edge) is a sliver left behind by a moving contact line.
+SLIVER_HEIGHT = 0.1
 # Tangential smoothing: relaxation factor and sweeps per upkeep call.
 SMOOTH_FACTOR = 0.5
 SMOOTH_SWEEPS = 3
@@ -445,9 +479,50 @@ def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
     return Mesh.from_faces(v[used], index[faces])
 
 
+def absorb_slivers(mesh, height=SLIVER_HEIGHT):
+    """Let the contact line pass over free vertices that lie on the fiber beside it.
+
+    A face (i, j, k) on a contact edge (i -> j) whose free vertex k lies within
+    ``height`` * |P_i - P_j| of the fiber surface (or inside it) is a sliver flat on the fiber:
+    the wetted patch already covers it. The face is removed and k moves radially onto the
+    cylinder, becoming a contact vertex between i and j (the area and volume change at
+    second order in the sliver's height). One pass; a vertex is absorbed at most once, and
+    only while it has no other contact neighbour (the patch stays a disk).
+    """
+    v = mesh.vertices
+    on = mesh.on_fiber
+    faces = mesh.faces
+    rho = np.hypot(v[:, 1], v[:, 2])
+    emap = _edge_faces(faces)
+    edges = mesh.edges()
+    contact_degree = np.zeros(len(v), dtype=np.int64)
+    cross = on[edges[:, 0]] != on[edges[:, 1]]
+    for a, b in edges[cross].tolist():
+        contact_degree[b if on[a] else a] += 1
+    drop = []
+    used = set()
+    for i, j in mesh.contact_edges.tolist():
+        f, k = emap[(i, j)]
+        if on[k] or k in used or i in used or j in used or contact_degree[k] != 2:
+            continue
+        if rho[k] - 1.0 > height * np.linalg.norm(v[i] - v[j]):
+            continue
+        drop.append(f)
+        used.update((i, j, k))
+    if not drop:
+        return mesh
+    v = v.copy()
+    k = [emap[tuple(e)][1] for e in mesh.contact_edges.tolist()
+         if emap[tuple(e)][0] in set(drop)]
+    v[k, 1:] /= rho[k, None]
+    keep = np.ones(len(faces), dtype=bool)
+    keep[drop] = False
+    return Mesh.from_faces(v, faces[keep])
+
+
 def upkeep(mesh, edge_length):
-    """One round of mesh upkeep: edge-length band (split long, collapse short), Delaunay flips,
-    tangential smoothing, and flips again.
+    """One round of mesh upkeep: slivers absorbed into the wetted patch, edge-length band
+    (split long, collapse short), Delaunay flips, tangential smoothing, and flips again.
 
     Parameters
     ----------
@@ -456,11 +531,25 @@ def upkeep(mesh, edge_length):
         Target edge length h [fiber radii]; edges are kept within
         [COLLAPSE_BELOW h, SPLIT_ABOVE h].
     """
+    mesh = absorb_slivers(mesh)
     mesh = split_long_edges(mesh, edge_length)
     mesh = collapse_short_edges(mesh, edge_length)
     mesh = flip_edges(mesh)
     mesh = smooth(mesh)
-    return flip_edges(mesh)
+    return keep_outside(flip_edges(mesh))
+
+
+def keep_outside(mesh):
+    """Free vertices that a midpoint or smoothing put inside the fiber, moved radially onto it
+    (the one-sided constraint; they stay free)."""
+    v = mesh.vertices
+    rho = np.hypot(v[:, 1], v[:, 2])
+    inside = (rho < 1.0) & ~mesh.on_fiber
+    if not np.any(inside):
+        return mesh
+    v = v.copy()
+    v[inside, 1:] /= rho[inside, None]
+    return mesh.with_vertices(v)
 
 
 def subdivide(mesh):

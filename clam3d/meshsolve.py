@@ -7,11 +7,14 @@ import numpy as np
 
 import barrel
 
+from . import _kernels
 from .energy import Energy
-from .mesh import Mesh, contact_loops, revolve, subdivide
+from .mesh import Mesh, contact_crossings, contact_loops, revolve, subdivide
 from .newton import minimise
 from .result import Equilibrium
 from .scene import Scene
+from .stability import stability as _stability
+from .start import clamshell_start
 
 #: Default target edge length [fiber radii]: DEFAULT_PER_THICKNESS times the drop's thickness,
 #: at least DEFAULT_EDGE_LENGTH, at most COARSEST_EDGE_LENGTH, and resolving the drop
@@ -34,6 +37,11 @@ COARSE_TOL = 1e-7
 FIRST_LEVEL_UPKEEP_ROUNDS = 2
 #: Samples of the starting meridian handed to the mesher.
 PROFILE_SAMPLES = 2000
+#: A free vertex within this distance of the fiber surface [r] is held there by the one-sided
+#: constraint (the minimiser projects vertices that would enter the fiber onto it).
+PINNED_WITHIN = 1e-9
+#: Axial slices per edge length for the projected (shadow) area.
+SHADOW_SLICES_PER_EDGE = 8
 
 
 def morphology(mesh):
@@ -48,6 +56,20 @@ def morphology(mesh):
     if len(windings) == 1 and windings[0] == 0:
         return "clamshell"
     return "other"
+
+
+def gravity_side(scene, side=None):
+    """(y, z) direction from the axis where a clamshell starts: ``side`` if given, else where
+    gravity pulls it across the fiber, else below the fiber."""
+    if side is not None:
+        side = np.asarray(side, dtype=np.float64)
+        if side.shape != (2,) or not np.all(np.isfinite(side)) or not np.hypot(*side) > 0:
+            raise ValueError(f"side must be a non-zero (y, z) direction, got {side!r}")
+        return side
+    g = np.asarray(scene.gravity, dtype=np.float64)
+    if scene.bond > 0.0 and np.hypot(g[1], g[2]) > 1e-12:
+        return g[1:].copy()
+    return np.array([0.0, -1.0])
 
 
 def coarse_edge_length(scene, edge_length, refinements=None):
@@ -76,7 +98,8 @@ def default_edge_length(scene):
 
 
 def solve_mesh(scene, edge_length=None, tol=None, *, initial=None, refinements=None,
-               max_gradient_steps=10, max_newton_steps=100, max_time=600.0, callback=None):
+               max_gradient_steps=10, max_newton_steps=100, max_time=600.0, callback=None,
+               side=None, contact_angles=None, stability=True):
     """Equilibrium shape of a drop on a fiber by 3D surface-energy minimisation.
 
     Parameters
@@ -107,12 +130,26 @@ def solve_mesh(scene, edge_length=None, tol=None, *, initial=None, refinements=N
         Progress hook, called as callback(stage, mesh, residual) after every accepted change
         of the mesh (stage "gradient", "newton", "upkeep" or "refine"; residual NaN when not
         evaluated), e.g. for a progress bar.
+    side : (2,) float, optional
+        Clamshells: direction (y, z) from the axis where the drop starts. Default: where
+        gravity pulls it across the fiber; below the fiber (0, -1) when Bo = 0.
+    contact_angles : tuple of float, optional
+        One contact angle per contact loop [deg], loops ordered by mean x (e.g. the bottom
+        and top loops of a barrel on a vertical fiber with hysteresis). Default: the scene's
+        contact angle on every contact line.
+    stability : bool
+        Compute the lowest eigenvalues of the volume-preserving normal-motion Hessian
+        (clam3d.stability) and fill ``eigenvalues`` and ``stable``.
 
     Returns
     -------
     Equilibrium
         Never NaN: a run that stops early is returned with converged=False, its residual, and the
-        reason.
+        reason. A barrel whose surface reaches the fiber (it rolls up) or a clamshell whose
+        contact line closes round the fiber is reported in ``events`` and ``reason``, with
+        morphology "rolled up" / "other" and converged=False; it is never returned as a barrel.
+        ``centroid`` (centre of mass), ``projected_area`` (see :func:`projected_area`),
+        ``contact_loops`` (ordered vertex indices), ``contact_angles`` (imposed, per loop).
 
     Notes
     -----
@@ -122,18 +159,33 @@ def solve_mesh(scene, edge_length=None, tol=None, *, initial=None, refinements=N
     start = time.perf_counter()
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a clam3d.Scene, got {type(scene).__name__}")
-    if scene.shape != "barrel":
-        raise NotImplementedError(f"shape={scene.shape!r}: only barrels are meshed so far")
+    if scene.shape not in ("barrel", "clamshell"):
+        raise ValueError(f"solve_mesh meshes shape 'barrel' or 'clamshell', got {scene.shape!r} "
+                         "(shape='auto' is compared by clam3d.solve)")
     h = default_edge_length(scene) if edge_length is None else float(edge_length)
     if not (math.isfinite(h) and h > 0.0):
         raise ValueError(f"edge_length must be a positive number of fiber radii, got {edge_length}")
     tol = DEFAULT_TOL if tol is None else float(tol)
     if not (math.isfinite(tol) and tol > 0.0):
         raise ValueError(f"tol must be a positive residual, got {tol}")
-    cos_theta = math.cos(math.radians(scene.contact_angle))
+    loops_expected = 2 if scene.shape == "barrel" else 1
+    if contact_angles is None:
+        angles = (scene.contact_angle,) * loops_expected
+        wetting = math.cos(math.radians(scene.contact_angle))
+    else:
+        angles = tuple(float(a) for a in contact_angles)
+        if len(angles) != loops_expected or not all(0.0 <= a < 180.0 for a in angles):
+            raise ValueError(f"contact_angles must hold {loops_expected} angle(s) in [0, 180) "
+                             f"deg for a {scene.shape}, got {contact_angles!r}")
+        wetting = tuple(math.cos(math.radians(a)) for a in angles)
 
     if isinstance(initial, Mesh):
         mesh, level_h = initial, h
+    elif initial is None and scene.shape == "clamshell":
+        h0 = coarse_edge_length(scene, h, refinements)
+        mesh = clamshell_start(scene.volume, scene.contact_angle, h0,
+                               side=gravity_side(scene, side))
+        level_h = h0
     else:
         if initial is None:
             x, r = barrel.from_volume(scene.volume, scene.contact_angle).profile(PROFILE_SAMPLES)
@@ -145,7 +197,7 @@ def solve_mesh(scene, edge_length=None, tol=None, *, initial=None, refinements=N
     gradient_steps = newton_steps = 0
     residuals = []
     deadline = start + max_time
-    energy = Energy(wetting=cos_theta, bond=scene.bond, gravity=scene.gravity)
+    energy = Energy(wetting=wetting, bond=scene.bond, gravity=scene.gravity)
     while True:
         final = level_h <= h * (1.0 + 1e-9)
         first = not levels
@@ -172,16 +224,115 @@ def solve_mesh(scene, edge_length=None, tol=None, *, initial=None, refinements=N
     terms = energy.terms(mesh)
     reason = (result.reason
               + ("" if final else f" on the level with edge length {level_h:g}"))
+    shape, events = classify(mesh, scene.shape)
+    converged = result.converged and not events
+    if events:
+        reason = "; ".join(events) + f" (minimiser: {reason})"
+    eigenvalues, stable = (), None
+    if stability and shape in ("barrel", "clamshell"):
+        st = _stability(mesh, energy, result.pressure)
+        eigenvalues, stable = st.eigenvalues, st.stable
+        events = events + (
+            "symmetry modes removed: " + (", ".join(
+                f"{k} (Rayleigh quotient {v:.2g})" for k, v in st.symmetry.items()) or "none"),)
     return Equilibrium(
         energy=float(terms["energy"]), pressure=result.pressure, volume=float(terms["volume"]),
         area_lv=float(terms["area_lv"]), area_sl=float(terms["area_sl"]),
         length=_length(mesh), thickness=_thickness(mesh),
-        morphology=morphology(mesh), vertices=mesh.vertices, faces=mesh.faces,
-        contact_loops=tuple(contact_loops(mesh.contact_edges)), converged=result.converged,
+        morphology=shape, vertices=mesh.vertices, faces=mesh.faces,
+        contact_loops=ordered_loops(mesh), converged=converged,
+        centroid=centroid(mesh), projected_area=projected_area(mesh, scene.gravity, level_h),
+        eigenvalues=eigenvalues, stable=stable, events=events, contact_angles=angles,
         residual=result.residual, iterations=gradient_steps + newton_steps,
         gradient_steps=gradient_steps, newton_steps=newton_steps,
         newton_residuals=tuple(residuals), wall_time=time.perf_counter() - start,
         method="mesh", reason=reason, edge_length=h, tol=tol, levels=tuple(levels))
+
+
+def classify(mesh, asked):
+    """(morphology, events) of a final mesh; events name what went wrong, empty when fine.
+
+    A barrel asked for rolls up when free vertices are held on the fiber by the one-sided
+    constraint (its surface reached the fiber on one side); a clamshell's contact line closes
+    round the fiber when it crosses itself in the unrolled plane or stops being one loop that
+    does not encircle the fiber."""
+    shape = morphology(mesh)
+    events = []
+    rho = np.hypot(mesh.vertices[:, 1], mesh.vertices[:, 2])
+    pinned = int(np.count_nonzero(~mesh.on_fiber & (rho <= 1.0 + PINNED_WITHIN)))
+    if pinned:
+        events.append(f"rolled up: {pinned} free vertices of the liquid surface lie on the "
+                      "fiber (the one-sided constraint holds them); the "
+                      f"{asked} does not exist as such at this volume and angle")
+        if asked == "barrel":
+            shape = "rolled up"
+    crossings = contact_crossings(mesh)
+    if crossings:
+        events.append(f"contact line closed round the fiber: {crossings} crossings of the "
+                      "contact line in the unrolled (x, phi) plane")
+        shape = "other"
+    if shape != asked and not events:
+        events.append(f"morphology changed: asked for a {asked}, the contact line now reads "
+                      f"as {shape!r}")
+    return shape, tuple(events)
+
+
+def ordered_loops(mesh):
+    """Contact loops as ordered vertex-index arrays, sorted by mean x (as the wetting tuple)."""
+    loops = contact_loops(mesh.contact_edges)
+    return tuple(sorted(loops, key=lambda loop: float(mesh.vertices[loop, 0].mean())))
+
+
+def centroid(mesh):
+    """Centre of mass of the liquid (3,) [r], by the divergence theorem with axial fields.
+
+    integral of x dV = flux of (x^2 / 2, 0, 0), of y dV = flux of (x y, 0, 0), of z dV = flux
+    of (x z, 0, 0) through the liquid-vapour surface: fields along x carry no flux through the
+    fiber wall, and the flat-triangle integrals are exact (clam3d._kernels.face_terms, whose
+    gravity integral with g = -e_k is exactly this flux)."""
+    vol = _kernels.face_terms(mesh.vertices, mesh.faces, 0.0, 0.0, 0.0)[1]
+    moments = [_kernels.face_terms(mesh.vertices, mesh.faces, *(-np.eye(3)[k]))[2]
+               for k in range(3)]
+    return tuple(float(m / vol) for m in moments)
+
+
+def projected_area(mesh, gravity=(0.0, 0.0, -1.0), edge_length=None):
+    """Shadow of the liquid on the plane holding the fiber axis and gravity [r^2].
+
+    The plane is spanned by e_x and w, the part of gravity across the fiber (w = -e_z when
+    gravity is along the fiber or off). Each axial slice of the liquid projects onto an
+    interval [w_min(x), w_max(x)] of that plane (the slice of a barrel or clamshell touches or
+    surrounds the fiber); the fiber's own shadow |w| < 1 is excluded, and the length of
+    what remains is integrated over x (trapezoid rule on slices SHADOW_SLICES_PER_EDGE per
+    edge length). This is the area a flow across the fiber, along e_x x w, sees blocked
+    by liquid beyond the bare fiber (the fog-capture cross-section).
+    """
+    g = np.asarray(gravity, dtype=np.float64)
+    w = -g[1:] if np.hypot(g[1], g[2]) > 1e-12 else np.array([0.0, 1.0])
+    w = w / np.hypot(*w)
+    v = mesh.vertices
+    x = v[:, 0]
+    s = v[:, 1] * w[0] + v[:, 2] * w[1]
+    h = edge_length if edge_length is not None else float(np.median(mesh.edge_lengths()))
+    n = max(16, int(np.ceil(np.ptp(x) / h * SHADOW_SLICES_PER_EDGE)))
+    xs = np.linspace(x.min(), x.max(), n + 1)[1:-1]
+    lo = np.full(len(xs), np.inf)
+    hi = np.full(len(xs), -np.inf)
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        ia, ib = mesh.faces[:, a], mesh.faces[:, b]
+        x0, x1 = np.minimum(x[ia], x[ib]), np.maximum(x[ia], x[ib])
+        k0 = np.searchsorted(xs, x0)
+        k1 = np.searchsorted(xs, x1, side="right")
+        for e in np.flatnonzero(k1 > k0):
+            k = slice(k0[e], k1[e])
+            t = (xs[k] - x[ia[e]]) / (x[ib[e]] - x[ia[e]])
+            val = s[ia[e]] + t * (s[ib[e]] - s[ia[e]])
+            lo[k] = np.minimum(lo[k], val)
+            hi[k] = np.maximum(hi[k], val)
+    ok = np.isfinite(lo)
+    width = np.where(ok, np.maximum(hi, 1.0) - 1.0 + (-1.0 - np.minimum(lo, -1.0)), 0.0)
+    return float(np.trapezoid(np.concatenate([[0.0], width, [0.0]]),
+                          np.concatenate([[x.min()], xs, [x.max()]])))
 
 
 def _length(mesh):

@@ -33,7 +33,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from . import _kernels
-from .mesh import Mesh, upkeep
+from .mesh import Mesh, contact_crossings, upkeep
 
 # Displacement cap of one step, in edge lengths: keeps triangles from folding on a far start.
 STEP_CAP = 0.4
@@ -232,7 +232,10 @@ def _best_pressure(mesh, energy, dirs, conormal, areas):
 
 
 def _folds(old, new):
-    """True if any face turned over (its normal reversed) between two meshes."""
+    """True if any face turned over (its normal reversed) between two meshes, or the contact
+    line crossed itself (in a clamshell, its two sides meeting round the fiber)."""
+    if contact_crossings(new) > contact_crossings(old):
+        return True
     po = old.vertices[old.faces]
     pn = new.vertices[new.faces]
     co = np.cross(po[:, 1] - po[:, 0], po[:, 2] - po[:, 0])

@@ -123,8 +123,10 @@ def test_bad_solve_arguments():
         clam3d.solve_mesh(scene, edge_length=-1.0)
     with pytest.raises(ValueError, match="tol"):
         clam3d.solve_mesh(scene, tol=float("nan"))
-    with pytest.raises(NotImplementedError, match="clamshell"):
-        clam3d.solve_mesh(scene.with_shape("clamshell"))
+    with pytest.raises(ValueError, match="contact_angles"):
+        clam3d.solve_mesh(scene, contact_angles=(20.0,))  # a barrel has two loops
+    with pytest.raises(ValueError, match="side"):
+        clam3d.solve_mesh(scene.with_shape("clamshell"), side=(0.0, 0.0))
 
 
 def test_import_compiles_nothing():

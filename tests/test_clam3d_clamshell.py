@@ -1,0 +1,132 @@
+"""Clamshells, per-loop contact angles, roll-up detection, stability and the extra metrics."""
+
+import math
+
+import numpy as np
+import pytest
+
+import barrel
+import clam3d
+from clam3d.energy import Energy
+from clam3d.mesh import Mesh, contact_crossings
+from clam3d.meshsolve import centroid, projected_area
+from clam3d.stability import STABLE_TOL, stability
+import clam3d.stability as stability_module
+
+
+@pytest.fixture(scope="module")
+def barrel_100_20():
+    return clam3d.solve_mesh(clam3d.Scene(100.0, 20.0))
+
+
+@pytest.fixture(scope="module")
+def clamshell_60():
+    return clam3d.solve_mesh(clam3d.Scene(37.8, 60.0, shape="clamshell"), max_time=60.0)
+
+
+def test_barrel_is_stable_and_its_metrics_match_the_exact_barrel(barrel_100_20):
+    eq = barrel_100_20
+    exact = barrel.from_volume(100.0, 20.0)
+    assert eq.stable is True and eq.eigenvalues[0] > STABLE_TOL
+    assert list(eq.eigenvalues) == sorted(eq.eigenvalues)
+    # translation along x removed and reported; its Rayleigh quotient is well below the lowest
+    # kept eigenvalue (it is an exact symmetry, represented in normal motion up to O(h))
+    note = [e for e in eq.events if e.startswith("symmetry modes removed")]
+    assert note and "translation x" in note[0]
+    # the axisymmetric barrel: centre of mass on the axis, at the apex plane (to the mesh's
+    # asymmetry, far below h^2 = 0.06)
+    assert np.abs(eq.centroid).max() < 1e-3
+    # shadow on the x-z plane minus the fiber's: integral of 2 (r(x) - 1) dx of the exact
+    # profile; the O(h^2) mesh error at h = 0.25 is ~2e-3 relative
+    x, r = exact.profile(4000)
+    assert eq.projected_area == pytest.approx(np.trapezoid(2.0 * (r - 1.0), x), rel=5e-3)
+    assert len(eq.contact_loops) == 2 and eq.contact_angles == (20.0, 20.0)
+    xs = [eq.vertices[loop, 0].mean() for loop in eq.contact_loops]
+    assert xs[0] < xs[1]  # ordered by mean x, as the per-loop wetting
+
+
+def test_centroid_moves_with_the_mesh_exactly(barrel_100_20):
+    mesh = Mesh.from_faces(barrel_100_20.vertices, barrel_100_20.faces)
+    shifted = mesh.with_vertices(mesh.vertices + np.array([1.5, 0.0, 0.0]))
+    c0, c1 = np.array(centroid(mesh)), np.array(centroid(shifted))
+    # flux integrals exact for flat faces: a rigid axial shift moves the centroid by the shift
+    assert c1 - c0 == pytest.approx([1.5, 0.0, 0.0], abs=1e-10)
+
+
+def test_rolled_up_barrel_is_not_a_stable_barrel():
+    # V_R = 10, theta = 60 deg: well past roll-up (Carroll's inflection criterion fails)
+    eq = clam3d.solve_mesh(clam3d.Scene(10.0, 60.0), max_time=60.0)
+    assert math.isfinite(eq.energy)
+    assert eq.morphology == "rolled up" or eq.stable is False
+    assert not (eq.morphology == "barrel" and eq.stable)
+
+
+def test_sparse_and_dense_eigenvalues_agree(barrel_100_20, monkeypatch):
+    mesh = Mesh.from_faces(barrel_100_20.vertices, barrel_100_20.faces)
+    energy = Energy(math.cos(math.radians(20.0)))
+    sparse = stability(mesh, energy, barrel_100_20.pressure)
+    monkeypatch.setattr(stability_module, "DENSE_BELOW", 10**6)
+    dense = stability(mesh, energy, barrel_100_20.pressure)
+    # the same constrained pencil two ways: agreement to the Lanczos tolerance
+    assert sparse.eigenvalues == pytest.approx(dense.eigenvalues, rel=1e-7, abs=1e-9)
+
+
+def test_clamshell_hangs_below_and_is_stable(clamshell_60):
+    eq = clamshell_60
+    assert eq.morphology == "clamshell" and not eq.events[:-1]
+    # measured: Newton reaches ~5e-7 here, short of the default 1e-9 (stated in the reason)
+    assert eq.residual < 1e-5
+    for name in ("energy", "pressure", "area_lv", "area_sl", "length", "thickness",
+                 "projected_area"):
+        assert math.isfinite(getattr(eq, name)), name
+    assert np.hypot(eq.vertices[:, 1], eq.vertices[:, 2]).min() >= 1.0 - 1e-12
+    assert eq.centroid[2] < -1.0  # below the fiber (the default side)
+    assert len(eq.contact_loops) == 1 and eq.contact_angles == (60.0,)
+    assert eq.stable is True
+    # both symmetries of a Bo = 0 clamshell removed
+    assert "rotation x" in eq.events[-1] and "translation x" in eq.events[-1]
+    # a clamshell is lower in energy than the barrel here (theta = 60 > roll-up angle)
+    assert eq.energy < barrel.from_volume(37.8, 60.0).energy
+    mesh = Mesh.from_faces(eq.vertices, eq.faces)
+    assert contact_crossings(mesh) == 0
+
+
+def test_clamshell_side_is_honoured():
+    eq = clam3d.solve_mesh(clam3d.Scene(20.0, 70.0, shape="clamshell"), side=(0.0, 1.0),
+                           max_time=60.0, stability=False)
+    assert eq.centroid[2] > 1.0 and eq.morphology == "clamshell"
+    assert eq.eigenvalues == () and eq.stable is None
+
+
+def test_per_loop_contact_angles():
+    scene = clam3d.Scene(60.0, 25.0)
+    same = clam3d.solve_mesh(scene, edge_length=0.35, contact_angles=(25.0, 25.0),
+                             stability=False)
+    default = clam3d.solve_mesh(scene, edge_length=0.35, stability=False)
+    assert same.energy == default.energy  # one angle per loop equal to the scene's: identical
+    # a vertical fiber held by hysteresis: bottom loop at 35 deg, top at the force-balance
+    # angle; reference: axisymmetric shooting (barrel.vertical_barrel), same energy convention
+    # (x from the bottom contact line; the discrete energy is translation invariant at the
+    # force balance)
+    bond = 0.01
+    vb = barrel.vertical_barrel(60.0, 35.0, 20.0, bond)
+    mixed = clam3d.solve_mesh(clam3d.Scene(60.0, 30.0, bond=bond, gravity=(-1.0, 0.0, 0.0)),
+                              edge_length=0.35, contact_angles=(vb.bottom_angle, vb.top_angle),
+                              stability=False)
+    assert mixed.converged and mixed.contact_angles == (vb.bottom_angle, vb.top_angle)
+    # O(h^2) mesh error, C ~ 0.03 for drops this small (as in test_clam3d_solve), x 1.5
+    assert mixed.energy == pytest.approx(vb.energy, rel=0.03 * 0.35**2 * 1.5)
+    assert mixed.length == pytest.approx(vb.length, rel=0.02)  # measured 8e-3 at h = 0.35
+
+
+def test_projected_area_of_a_revolved_profile():
+    # geometry only: the exact barrel's meridian revolved at h = 0.1; its shadow beyond the
+    # fiber's is the integral of 2 (r(x) - 1) dx, for gravity along -z and along -y alike
+    from clam3d.mesh import revolve
+
+    x, r = barrel.from_volume(200.0, 30.0).profile(4000)
+    mesh = revolve(x, r, 0.1)
+    exact = np.trapezoid(2.0 * (r - 1.0), x)
+    for g in ((0.0, 0.0, -1.0), (0.0, -1.0, 0.0)):
+        # polygonal cross-sections (chord sag h^2 / 8r) and slice sampling: ~1e-3
+        assert projected_area(mesh, g) == pytest.approx(exact, rel=3e-3)
