@@ -30,7 +30,10 @@ class Equilibrium:
     energy : float
         E = A_LV - cos(theta) A_SL + Bo G [gamma r^2] (G the height integral, only with gravity).
     pressure : float
-        Laplace pressure, the volume constraint's Lagrange multiplier [gamma / r].
+        Laplace pressure, the volume constraint's Lagrange multiplier [gamma / r]. With
+        gravity it varies with height h as p - Bo h: the mesh method reports it at h = 0 (the
+        fiber axis for gravity across the fiber, x = 0 along it), vertical_shooting at the
+        bottom contact line.
     volume : float
         Liquid volume [r^3].
     area_lv, area_sl : float
