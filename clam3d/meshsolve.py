@@ -232,6 +232,10 @@ def solve_mesh(scene, edge_length=None, tol=None, *, initial=None, refinements=N
     if stability and shape in ("barrel", "clamshell"):
         st = _stability(mesh, energy, result.pressure)
         eigenvalues, stable = st.eigenvalues, st.stable
+        if not converged:
+            events = events + ("eigenvalues taken at an unconverged state: not a stability "
+                               "verdict",)
+            stable = None
         events = events + (
             "symmetry modes removed: " + (", ".join(
                 f"{k} (Rayleigh quotient {v:.2g})" for k, v in st.symmetry.items()) or "none"),)

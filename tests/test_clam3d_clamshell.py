@@ -21,7 +21,9 @@ def barrel_100_20():
 
 @pytest.fixture(scope="module")
 def clamshell_60():
-    return clam3d.solve_mesh(clam3d.Scene(37.8, 60.0, shape="clamshell"), max_time=60.0)
+    # tol 1e-6: Newton reaches ~5e-7 on clamshells, short of the default 1e-9 (a shortfall)
+    return clam3d.solve_mesh(clam3d.Scene(37.8, 60.0, shape="clamshell"), tol=1e-6,
+                             max_time=60.0)
 
 
 def test_barrel_is_stable_and_its_metrics_match_the_exact_barrel(barrel_100_20):
@@ -74,8 +76,7 @@ def test_sparse_and_dense_eigenvalues_agree(barrel_100_20, monkeypatch):
 def test_clamshell_hangs_below_and_is_stable(clamshell_60):
     eq = clamshell_60
     assert eq.morphology == "clamshell" and not eq.events[:-1]
-    # measured: Newton reaches ~5e-7 here, short of the default 1e-9 (stated in the reason)
-    assert eq.residual < 1e-5
+    assert eq.converged and eq.residual <= 1e-6
     for name in ("energy", "pressure", "area_lv", "area_sl", "length", "thickness",
                  "projected_area"):
         assert math.isfinite(getattr(eq, name)), name
