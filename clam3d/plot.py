@@ -51,23 +51,40 @@ def draw_axial(ax, vertices, faces):
     ax.set_aspect("equal")
 
 
-def draw_side(ax, vertices, faces):
-    """Side view (x-z plane) on a matplotlib Axes, the fiber as a band of width 2."""
+def draw_side(ax, vertices, faces, upright=False):
+    """Side view (x-z plane) on a matplotlib Axes, the fiber as a band of width 2.
+
+    ``upright`` draws the fiber axis x vertically (a vertical fiber, gravity along -x).
+    """
     import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
 
     reach = _reach(vertices)
+    cols = [2, 0] if upright else [0, 2]
     if vertices is None:
         x0, x1 = -2.0, 2.0
     else:
         x0, x1 = vertices[:, 0].min(), vertices[:, 0].max()
-        ax.add_collection(PolyCollection(vertices[faces][:, :, [0, 2]], facecolor=LIQUID,
+        ax.add_collection(PolyCollection(vertices[faces][:, :, cols], facecolor=LIQUID,
                                          alpha=0.25, edgecolor="none"))
     pad = 0.15 * max(x1 - x0, 2.0)
-    ax.add_patch(plt.Rectangle((x0 - pad, -1.0), x1 - x0 + 2 * pad, 2.0, color=FIBER,
-                               zorder=3, alpha=0.9))
-    ax.set(xlim=(x0 - pad, x1 + pad), ylim=(-reach, reach), xlabel="x / r", ylabel="z / r")
+    along = (x0 - pad, x1 + pad)
+    if upright:
+        ax.add_patch(plt.Rectangle((-1.0, x0 - pad), 2.0, x1 - x0 + 2 * pad, color=FIBER,
+                                   zorder=3, alpha=0.9))
+        ax.set(xlim=(-reach, reach), ylim=along, xlabel="z / r", ylabel="x / r (up)")
+    else:
+        ax.add_patch(plt.Rectangle((x0 - pad, -1.0), x1 - x0 + 2 * pad, 2.0, color=FIBER,
+                                   zorder=3, alpha=0.9))
+        ax.set(xlim=along, ylim=(-reach, reach), xlabel="x / r", ylabel="z / r")
     ax.set_aspect("equal")
+
+
+def is_upright(equilibrium):
+    """Whether the scene's gravity runs along the fiber (draw the fiber vertically)."""
+    scene = getattr(equilibrium, "scene", None)
+    return (scene is not None and scene.bond > 0.0
+            and abs(scene.gravity[0]) > 0.5 and scene.gravity[0] < 0.0)
 
 
 def _reach(vertices):
@@ -107,7 +124,7 @@ def plot(equilibrium, title=None):
     ax_3d = fig.add_subplot(1, 3, 3, projection="3d")
     draw_axial(ax_axial, v, f)
     ax_axial.set_title("axial view")
-    draw_side(ax_side, v, f)
+    draw_side(ax_side, v, f, upright=is_upright(equilibrium))
     ax_side.set_title("side view")
 
     if v is not None:

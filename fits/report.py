@@ -73,7 +73,7 @@ def gallery(results):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from clam3d.plot import describe, draw_axial, draw_side, surface
+    from clam3d.plot import describe, draw_axial, draw_side, is_upright, surface
 
     rows = max(1, len(results))
     fig, axes = plt.subplots(rows, 2, figsize=(10, 3.0 * rows), squeeze=False,
@@ -81,7 +81,7 @@ def gallery(results):
     for (label, eq), (ax_a, ax_s) in zip(results, axes):
         v, f = surface(eq)
         draw_axial(ax_a, v, f)
-        draw_side(ax_s, v, f)
+        draw_side(ax_s, v, f, upright=is_upright(eq))
         ax_a.set_title(label, fontsize=9, loc="left")
         note = "slides: no static state" if eq.method == "slides" else describe(eq)
         ax_s.set_title(f"{note}  [{eq.method}]", fontsize=9)
