@@ -17,6 +17,8 @@ from .scene import Scene
 
 METHODS = ("auto", "closed_form", "vertical_shooting", "mesh")
 
+#: KKT residual the candidates of shape="auto" are converged to [gamma / r].
+COMPARE_TOL = 1e-6
 #: |component| of the gravity direction below which it counts as zero (horizontal or
 #: vertical fiber); gravity directions are normalised, so this is a pure angle (~2e-7 deg).
 AXIS_TOL = 1e-9
@@ -218,22 +220,47 @@ def _slides(scene, reason, effects):
 
 
 def _compare(scene, reason, effects, options):
-    """shape='auto': solve each candidate; return the stable one of lowest energy."""
+    """shape='auto': solve each candidate; return the stable one of lowest energy.
+
+    The closed form says nothing about stability, so a zero-gravity barrel candidate also gets
+    a mesh solve with its stability eigenvalues (a barrel that rolls up there is not stable).
+    Mesh candidates are converged to COMPARE_TOL unless ``tol`` is given: ample to rank
+    energies that differ in the third digit or earlier.
+    """
+    opts = dict(options)
+    opts.setdefault("tol", COMPARE_TOL)
     candidates, missing = [], []
     for shape in ("barrel", "clamshell"):
         sub = scene.with_shape(shape)
         try:
-            candidates.append(solve(sub, **options) if choose(sub).method == "mesh"
-                              else solve(sub))
+            if choose(sub).method == "closed_form":
+                eq = solve(sub)
+                check = solve_mesh(sub, **opts)
+                if check.converged and check.morphology == "barrel":
+                    verdict = check.stable
+                elif check.morphology != "barrel":
+                    verdict = False  # it rolled up or lost its shape
+                else:
+                    verdict = None
+                eq = replace(eq, stable=verdict, eigenvalues=check.eigenvalues,
+                             events=check.events + (f"stability from a mesh solve: {check.reason}",))
+            else:
+                eq = solve(sub, **opts)
         except NotImplementedError as exc:
             missing.append(f"{shape} not available: {exc}")
+            continue
+        candidates.append(eq)
     if not candidates:
         raise NotImplementedError("; ".join(missing))
-    usable = [c for c in candidates if c.converged and c.stable is not False]
-    pool = usable or candidates
-    best = min(pool, key=lambda c: c.energy)
-    summary = "; ".join(f"{c.morphology}: E = {c.energy:.6g}"
-                        + ("" if c.converged else " (not converged)")
-                        + (" (unstable)" if c.stable is False else "") for c in candidates)
+    ranked = sorted(candidates, key=lambda c: (
+        0 if (c.converged and c.stable) else 1 if (c.converged and c.stable is None) else 2,
+        c.energy))
+    best = ranked[0]
+    summary = "; ".join(
+        f"{c.morphology}: E = {c.energy:.6g}, "
+        + ("stable" if c.stable else "unstable" if c.stable is False else "stability unknown")
+        + ("" if c.converged else ", not converged") for c in candidates)
+    if not (best.converged and best.stable):
+        summary += "; no candidate is both converged and known stable"
     summary = "; ".join([summary] + missing)
     return replace(best, reason=f"{reason} ({summary})", effects=effects, scene=scene)

@@ -191,3 +191,19 @@ def test_vertical_barrel_tends_to_carroll_as_bond_vanishes():
     slope = np.polyfit(np.log(bonds), np.log(diffs), 1)[0]
     # first order in Bo; 0.9..1.15 allows the O(Bo^2) curvature over two decades
     assert 0.9 < slope < 1.15, slope
+
+
+@pytest.mark.parametrize("volume, theta, winner", [(100.0, 20.0, "barrel"),
+                                                   (37.8, 60.0, "clamshell")])
+def test_auto_returns_the_stable_state_of_lowest_energy(volume, theta, winner):
+    eq = clam3d.solve(Scene(volume, theta, shape="auto"))
+    assert eq.morphology == winner and eq.converged and eq.stable is True
+    assert "barrel: E =" in eq.reason and "clamshell: E =" in eq.reason
+    if winner == "barrel":
+        # the exact barrel is returned, its stability checked on a mesh
+        assert eq.method == "closed_form"
+        assert eq.energy == barrel.from_volume(volume, theta).energy
+    else:
+        # Carroll/McHale: no inflection at theta = 60 deg, V_R = 37.8, and the barrel is unstable
+        assert not barrel.from_volume(volume, theta).has_inflection
+        assert "barrel: E = 47.3083, unstable" in eq.reason
