@@ -77,6 +77,8 @@ SPAN_FACTOR = 8.0
 
 #: Default number of profile points.
 PROFILE_POINTS = 200
+#: Meridian points behind ``VerticalBarrel.projected_area`` (trapezoid error ~1e-6 relative).
+SHADOW_POINTS = 2001
 
 #: Score of a shot whose meridian turns back at a neck (too low p0: the drop would be
 #: longer than any closed one) or loops (too high p0) before reaching the fiber; only its
@@ -209,6 +211,48 @@ class VerticalBarrel:
             )
             x[idx], r[idx] = sol.y[1], 1.0 + sol.y[0]
         return x, r
+
+    def projected_area(self, num=SHADOW_POINTS):
+        """Shadow on a plane through the fiber axis, fiber excluded [r^2] (scalar barrels).
+
+        Twice the integral over x of (outer envelope of the meridian - 1), from the meridian
+        re-integrated at ``num`` points (trapezoid rule: relative error ~ (length / num)^2,
+        about 1e-6 at the default); overhanging ends (contact angles > 90 deg) follow the
+        envelope.
+        """
+        if np.ndim(self.pressure) != 0:
+            raise ValueError("projected_area is computed for one barrel at a time")
+        x, r = self.profile(num)
+        return shadow_area(x, r)
+
+
+def shadow_area(x, r):
+    """2 * int (r_env(x) - 1) dx for a meridian sampled as (x, r), r_env its outer envelope.
+
+    Parameters
+    ----------
+    x, r : (k,) float64
+        Points of the meridian in order, r >= 1 [r].
+
+    Returns
+    -------
+    float
+        The area [r^2] of the meridian's shadow on a plane through the axis, outside the fiber.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    r = np.asarray(r, dtype=np.float64)
+    grid = np.unique(x)  # the envelope is piecewise linear between these abscissae
+    env = np.ones_like(grid)
+    for a, b in zip(range(len(x) - 1), range(1, len(x))):
+        lo, hi = sorted((x[a], x[b]))
+        i, j = np.searchsorted(grid, [lo, hi])
+        if hi == lo:
+            seg = np.array([max(r[a], r[b])])
+        else:
+            seg = np.interp(grid[i:j + 1], [x[a], x[b]] if x[a] < x[b] else [x[b], x[a]],
+                            [r[a], r[b]] if x[a] < x[b] else [r[b], r[a]])
+        env[i:j + 1] = np.maximum(env[i:j + 1], seg)
+    return float(2.0 * np.trapezoid(env - 1.0, grid))
 
 
 def sliding_volume(advancing_angle, receding_angle, bond):

@@ -203,7 +203,8 @@ def _vertical(scene, reason, effects, rtol):
         wall_time=vb.wall_time, method="vertical_shooting",
         reason=reason + "; x measured up the fiber from the bottom contact line",
         effects=effects, centroid=(vb.centroid_x, 0.0, 0.0),
-        contact_angles=(vb.bottom_angle, vb.top_angle), scene=scene,
+        projected_area=vb.projected_area(), contact_angles=(vb.bottom_angle, vb.top_angle),
+        scene=scene,
         sliding_volume=vb.sliding_volume)
 
 

@@ -145,3 +145,12 @@ def test_bad_input(args, words):
         vertical_barrel(*args)
     for word in words:
         assert word in str(err.value)
+
+
+@pytest.mark.parametrize("volume, advancing, receding", [(100.0, 40.0, 20.0), (20.0, 120.0, 100.0)])
+def test_projected_area_tends_to_the_exact_barrels(volume, advancing, receding):
+    # independent routes: the closed form's envelope integral vs the sampled ODE meridian;
+    # at Bo = 1e-7 gravity shifts it by ~1e-7, the 2001-point trapezoid by ~1e-6
+    vb = vertical_barrel(volume, advancing, receding, 1e-7)
+    exact = from_volume(volume, advancing)
+    assert vb.projected_area() == pytest.approx(exact.projected_area, rel=1e-5)
