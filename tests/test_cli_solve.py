@@ -73,3 +73,34 @@ def test_solve_bad_input_is_one_line_and_status_2(argv, needle):
     assert proc.returncode == 2, proc.stderr
     assert needle in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+class _Stream:
+    def __init__(self, tty):
+        self.tty, self.text = tty, ""
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_progress_shows_on_a_terminal_after_a_second_and_is_quiet_otherwise():
+    from types import SimpleNamespace
+
+    from fits.cli import _Progress
+
+    mesh = SimpleNamespace(faces=np.zeros((10, 3)))
+    for tty in (True, False):
+        stream = _Stream(tty)
+        progress = _Progress(stream)
+        progress("newton", mesh, 1e-3)  # within the first second: nothing
+        assert stream.text == ""
+        progress.start -= 2.0  # as if two seconds had passed
+        progress("newton", mesh, 1e-3)
+        progress.close()
+        assert ("newton" in stream.text) == tty
