@@ -129,7 +129,9 @@ def _cap(radius, offset, side, edge_length):
         ids.append(np.arange(start, start + count))
         angles.append(np.append(beta, beta[0] + 2.0 * np.pi))
     ring1 = ids[1]
-    tris = [(0, ring1[j], ring1[(j + 1) % len(ring1)]) for j in range(len(ring1))]
+    # The pole's fan runs ring 1 the way _ring_zip's faces do not (each interior edge once
+    # in each direction: one consistent orientation).
+    tris = [(0, ring1[(j + 1) % len(ring1)], ring1[j]) for j in range(len(ring1))]
     for k in range(1, rings):
         tris += _ring_zip(ids[k], angles[k], ids[k + 1], angles[k + 1])
     v = np.array(verts)
