@@ -98,3 +98,25 @@ def test_evolver_datafile_evolves_to_the_exact_barrel(tmp_path):
     assert last["energy"] == pytest.approx(exact.energy, rel=2e-2)
     assert last["pressure"] == pytest.approx(exact.pressure, rel=2e-2)
     assert abs(rows[-1]["energy"] - exact.energy) < abs(rows[0]["energy"] - exact.energy)
+
+
+@pytest.mark.parametrize("scene, method", [(Scene(37.8, 30.0), "closed_form"),
+                                           (Scene(100.0, 20.0), "mesh")])
+def test_plot_draws_three_views(tmp_path, scene, method):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import clam3d
+
+    eq = clam3d.solve(scene, method=method, edge_length=0.5) if method == "mesh" \
+        else clam3d.solve(scene)
+    fig = clam3d.plot(eq)
+    assert len(fig.axes) == 3
+    titles = [ax.get_title() for ax in fig.axes[:2]]
+    assert titles == ["axial view", "side view"]
+    # the liquid is drawn (a polygon collection) and the fiber (a patch) in both 2D views
+    for ax in fig.axes[:2]:
+        assert ax.collections and ax.patches
+    path = tmp_path / "drop.png"
+    fig.savefig(path, dpi=50)
+    assert path.stat().st_size > 5000
