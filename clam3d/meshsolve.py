@@ -10,7 +10,7 @@ import barrel
 from . import _kernels
 from .energy import Energy
 from .mesh import Mesh, contact_crossings, contact_loops, revolve, subdivide
-from .newton import minimise
+from .newton import closed_terms, minimise
 from .result import Equilibrium
 from .scene import Scene
 from .stability import stability as _stability
@@ -221,7 +221,7 @@ def solve_mesh(scene, edge_length=None, tol=None, *, initial=None, refinements=N
         level_h *= 0.5
         if callback is not None:
             callback("refine", mesh, float("nan"))
-    terms = energy.terms(mesh)
+    terms = closed_terms(mesh, energy)
     reason = (result.reason
               + ("" if final else f" on the level with edge length {level_h:g}"))
     shape, events = classify(mesh, scene.shape)
@@ -350,7 +350,7 @@ def _thickness(mesh):
 
 
 def _level_record(mesh, energy, result, edge_length):
-    terms = energy.terms(mesh)
+    terms = closed_terms(mesh, energy)
     return {"edge_length": edge_length, "triangles": len(mesh.faces),
             "energy": float(terms["energy"]), "pressure": result.pressure,
             "length": _length(mesh), "thickness": _thickness(mesh),

@@ -19,6 +19,18 @@ or the merit E + (|p| + 1)|V - V0| decreases. A stalled round gets mesh upkeep a
 Since a frozen frame leaves a small tangential gradient behind, convergence is confirmed in a
 fresh frame (MAX_REFRAMES).
 
+Closure of the volume. The flux formula V = integral over LV of x n_x dA (clam3d.energy) is
+exact for a surface closed by the fiber wall, but the mesh's contact edges are chords while the
+wetted patch's boundary runs along the cylinder (straight in (x, phi)): each contact edge leaves
+a thin gap between chord and arc whose flux, x_mid (d - sin d) / 2 for an edge spanning
+d = phi_j - phi_i (the circular segment's signed area times the mean x), is missing. Without it
+the discrete volume depends on the origin of x (it changes by c times the chord polygon's
+projected area under a shift by c), and that spurious term enters the gradient and, through
+the curvature of the contact vertices' path on the cylinder, the Hessian of contact vertices
+in proportion to their x: on an elongated clamshell it makes single contact vertices at the
+drop's ends look unstable (negative diagonal) and Newton stalls there. The gap term is added
+here (closure_volume, and in the gradient and Hessian), so the volume is translation invariant.
+
 Residual (the stopping test): max over vertices of |g_i| / a_i (a_i: one third of the adjacent
 face area), a pressure-like quantity [gamma / r]: the pointwise mismatch of 2H - p on free vertices
 and of the force balance (the discrete Young condition) on contact vertices; together with the
@@ -110,6 +122,45 @@ def _wrap(d):
     return (d + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def _closure_parts(mesh):
+    """Per contact edge (i -> j): i, j, mean x m, and the segment function S(d) = (d - sin d)/2
+    of the edge's angle d with its first two derivatives (the gap's flux is m S(d); the faces'
+    orientation makes the chord polygon's projected area -sum S, so the sum cancels it)."""
+    e = mesh.contact_edges
+    i, j = e[:, 0], e[:, 1]
+    x = mesh.vertices[:, 0]
+    d = _wrap(mesh.phi[j] - mesh.phi[i])
+    m = 0.5 * (x[i] + x[j])
+    return i, j, m, 0.5 * (d - np.sin(d)), 0.5 * (1.0 - np.cos(d)), 0.5 * np.sin(d)
+
+
+def closure_volume(mesh):
+    """Volume between the contact edges' chords and the fiber wall (see module docstring) [r^3]:
+    add to the flux volume of clam3d.energy for the volume enclosed with the wall."""
+    _, _, m, s, _, _ = _closure_parts(mesh)
+    return float(np.sum(m * s))
+
+
+def closed_terms(mesh, energy):
+    """energy.terms(mesh) with the volume closed along the fiber wall (closure_volume)."""
+    out = dict(energy.terms(mesh))
+    out["volume"] = out["volume"] + closure_volume(mesh)
+    return out
+
+
+def _closure_gradient(mesh):
+    """d(closure_volume)/dx and /dphi per vertex, (n,) each."""
+    n = len(mesh.vertices)
+    i, j, m, s, s1, _ = _closure_parts(mesh)
+    gx = np.zeros(n)
+    gphi = np.zeros(n)
+    np.add.at(gx, i, 0.5 * s)
+    np.add.at(gx, j, 0.5 * s)
+    np.add.at(gphi, i, -m * s1)
+    np.add.at(gphi, j, m * s1)
+    return gx, gphi
+
+
 def frame(mesh):
     """Motion directions of the vertices.
 
@@ -181,6 +232,10 @@ def reduced_gradient(mesh, energy, pressure, dirs, conormal):
     g = np.einsum("ij,ij->i", grad3, dirs)
     g += grad_x * conormal[:, 0] + grad_phi * conormal[:, 1]
     b = np.einsum("ij,ij->i", grad_v, dirs)
+    cx, cphi = _closure_gradient(mesh)
+    cb = cx * conormal[:, 0] + cphi * conormal[:, 1]
+    b += cb
+    g -= pressure * cb
     return g, b, grad3
 
 
@@ -213,6 +268,15 @@ def reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3):
     rows += [i, j, i, j]
     cols += [i, j, j, i]
     vals += [-w * nx[i] * nphi[i], w * nx[j] * nphi[j], hij, hij]
+    # Closure of the volume, -p m S(d) per contact edge (m = (x_i + x_j)/2, d = phi_j - phi_i):
+    # d2/dx dphi = -+ S'/2, d2/dphi_i^2 = d2/dphi_j^2 = m S'', d2/dphi_i dphi_j = -m S''.
+    ci, cj, m, _, s1, s2 = _closure_parts(mesh)
+    cij = -pressure * (0.5 * s1 * (nx[ci] * nphi[cj] - nphi[ci] * nx[cj])
+                       - m * s2 * nphi[ci] * nphi[cj])
+    rows += [ci, cj, ci, cj]
+    cols += [ci, cj, cj, ci]
+    vals += [-pressure * (-s1 * nx[ci] * nphi[ci] + m * s2 * nphi[ci] ** 2),
+             -pressure * (s1 * nx[cj] * nphi[cj] + m * s2 * nphi[cj] ** 2), cij, cij]
     h = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(n, n))
     return h.tocsc()
@@ -220,7 +284,7 @@ def reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3):
 
 def _residual(mesh, energy, volume, pressure, dirs, conormal, areas):
     g, b, grad3 = reduced_gradient(mesh, energy, pressure, dirs, conormal)
-    terms = energy.terms(mesh)
+    terms = closed_terms(mesh, energy)
     res = max(np.abs(g / areas).max(), abs(terms["volume"] - volume) / terms["area_lv"])
     return res, g, b, grad3, terms
 

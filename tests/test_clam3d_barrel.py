@@ -7,9 +7,11 @@ import barrel
 import clam3d
 
 # (V_R, theta [deg], finest edge length): each finest h is chosen from the measured error
-# constant (relative energy error ~ C h^2 with C from 0.002 to 0.03) so the finest level is
-# below 1e-4; two nested subdivisions give three resolutions h, 2h, 4h.
-CASES = [(100.0, 20.0, 0.0625), (500.0, 20.0, 0.125), (37.8, 30.0, 0.05), (1000.0, 40.0, 0.2)]
+# constant (relative energy error ~ C h^2) so the finest level is below 1e-4; two nested
+# subdivisions give three resolutions h, 2h, 4h.
+# Measured with the volume closed along the fiber wall (clam3d.newton.closed_terms): C =
+# 0.019, 0.0058, 0.034, 0.0034 for the four cases; V1000's finest h is 0.15 (0.2 gave 1.35e-4).
+CASES = [(100.0, 20.0, 0.0625), (500.0, 20.0, 0.125), (37.8, 30.0, 0.05), (1000.0, 40.0, 0.15)]
 START_OFFSET = 10.0  # [deg] the start is the exact barrel of a larger angle: not the answer
 
 
@@ -52,8 +54,11 @@ def test_energy_error_is_second_order(solved):
     slope = np.polyfit(np.log(h), np.log(err), 1)[0]
     # the issue's band around the expected order 2 of flat triangles
     assert 1.8 <= slope <= 2.2, (h, err, slope)
-    # the discrete energy approaches from below: inscribed triangles have less area
-    assert all(lev["energy"] < exact.energy for lev in eq.levels)
+    # the discrete energy approaches from one side, from above (measured on all four cases:
+    # the errors fall by 4.0 per halving with one sign). It came from below while the flux
+    # volume counted the fiber's skin between the chord polygon of a contact loop and the
+    # cylinder as liquid; with the volume closed along the wall the liquid really holds V.
+    assert all(lev["energy"] > exact.energy for lev in eq.levels)
 
 
 def test_no_vertex_inside_fiber_and_no_folded_face(solved):

@@ -21,9 +21,8 @@ def barrel_100_20():
 
 @pytest.fixture(scope="module")
 def clamshell_60():
-    # tol 1e-6: Newton reaches ~5e-7 on clamshells, short of the default 1e-9 (a shortfall)
-    return clam3d.solve_mesh(clam3d.Scene(37.8, 60.0, shape="clamshell"), tol=1e-6,
-                             max_time=60.0)
+    # the default tol 1e-9 (it was relaxed to 1e-6 while Newton stalled near 5e-7 on clamshells)
+    return clam3d.solve_mesh(clam3d.Scene(37.8, 60.0, shape="clamshell"), max_time=60.0)
 
 
 def test_barrel_is_stable_and_its_metrics_match_the_exact_barrel(barrel_100_20):
@@ -76,7 +75,7 @@ def test_sparse_and_dense_eigenvalues_agree(barrel_100_20, monkeypatch):
 def test_clamshell_hangs_below_and_is_stable(clamshell_60):
     eq = clamshell_60
     assert eq.morphology == "clamshell" and not eq.events[:-1]
-    assert eq.converged and eq.residual <= 1e-6
+    assert eq.converged and eq.residual <= 1e-9
     for name in ("energy", "pressure", "area_lv", "area_sl", "length", "thickness",
                  "projected_area"):
         assert math.isfinite(getattr(eq, name)), name
@@ -90,6 +89,42 @@ def test_clamshell_hangs_below_and_is_stable(clamshell_60):
     assert eq.energy < barrel.from_volume(37.8, 60.0).energy
     mesh = Mesh.from_faces(eq.vertices, eq.faces)
     assert contact_crossings(mesh) == 0
+
+
+# The lead's Surface Evolver run of the validation clamshell (benchmarks/bench_clamshell.py):
+# 36.06, 35.84, 35.79 at h = 0.25, 0.125, 0.0625; its Richardson estimate (error ~ h^2) 35.774.
+EVOLVER_VALIDATION_ENERGY = 35.774
+
+
+def test_validation_clamshell_converges_to_the_evolver_estimate():
+    # the seed paper's validation clamshell (V_R 37.8, theta 30, Bo 0) stalled at a KKT residual
+    # ~0.3 (an inverted fan at the start's pole; the flux volume not closed along the wall)
+    scene = clam3d.Scene(37.8, 30.0, shape="clamshell")
+    coarse = clam3d.solve_mesh(scene, stability=False, max_time=60.0)  # default h = 0.25
+    fine = clam3d.solve_mesh(scene, edge_length=0.125, stability=False, max_time=60.0)
+    assert coarse.edge_length == 0.25
+    for eq in (coarse, fine):
+        assert eq.converged and eq.residual <= 1e-9 and eq.morphology == "clamshell", eq.reason
+        assert not eq.events
+    # second order from above (like Evolver's levels): the error falls ~4x per halving
+    estimate = fine.energy + (fine.energy - coarse.energy) / 3.0
+    assert coarse.energy > fine.energy > estimate
+    # measured 1.4e-4 apart; 5e-4 leaves room for both Richardson estimates' own h^4 terms
+    # and is well inside the h = 0.125 energy's own error (1.3e-3), so it can fail
+    assert abs(estimate / EVOLVER_VALIDATION_ENERGY - 1) <= 5e-4
+    # Evolver's wetted length 7.671 (ours extrapolates to 7.679); thickness is read off
+    # vertices sampling the apex, so only its h = 0.125 value to 1 % of Evolver's 1.918
+    length = fine.length + (fine.length - coarse.length) / 3.0
+    assert abs(length / 7.671 - 1) <= 2e-3
+    assert abs(fine.thickness / 1.918 - 1) <= 1e-2
+
+
+def test_pendant_clamshell_converges():
+    # Bo = 0.0218, theta = 30: stalled like the validation clamshell before the fixes
+    eq = clam3d.solve_mesh(clam3d.Scene(50.0, 30.0, bond=0.0218, shape="clamshell"),
+                           stability=False, max_time=60.0)
+    assert eq.converged and eq.residual <= 1e-9 and eq.morphology == "clamshell", eq.reason
+    assert eq.centroid[2] < -1.0
 
 
 def test_clamshell_side_is_honoured():

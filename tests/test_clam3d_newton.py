@@ -6,7 +6,7 @@ import pytest
 import barrel
 from clam3d.energy import Energy
 from clam3d.mesh import revolve
-from clam3d.newton import displace, frame, reduced_gradient, reduced_hessian
+from clam3d.newton import closed_terms, displace, frame, reduced_gradient, reduced_hessian
 
 GRAVITY = np.array([0.2, 0.4, -0.9]) / np.linalg.norm([0.2, 0.4, -0.9])
 
@@ -26,7 +26,8 @@ def _setup(bond):
 
 
 def _lagrangian(mesh, energy, p):
-    t = energy.terms(mesh)
+    # the functional the minimiser works with: volume closed along the fiber wall
+    t = closed_terms(mesh, energy)
     return t["energy"] - p * t["volume"]
 
 
@@ -74,8 +75,8 @@ def test_reduced_volume_gradient_matches_central_differences():
     rng = np.random.default_rng(5)
     v = rng.standard_normal(len(mesh.vertices))
     eps = 1e-6  # volume is cubic: truncation ~ eps^2, rounding 1e-16 * V / eps
-    vp = energy.terms(displace(mesh, dirs, conormal, eps * v))["volume"]
-    vm = energy.terms(displace(mesh, dirs, conormal, -eps * v))["volume"]
+    vp = closed_terms(displace(mesh, dirs, conormal, eps * v), energy)["volume"]
+    vm = closed_terms(displace(mesh, dirs, conormal, -eps * v), energy)["volume"]
     # relative 1e-6, the gradient criterion
     assert (vp - vm) / (2 * eps) == pytest.approx(b @ v, rel=1e-6)
 
