@@ -29,7 +29,8 @@ projected area under a shift by c), and that spurious term enters the gradient a
 the curvature of the contact vertices' path on the cylinder, the Hessian of contact vertices
 in proportion to their x: on an elongated clamshell it makes single contact vertices at the
 drop's ends look unstable (negative diagonal) and Newton stalls there. The gap term is added
-here (closure_volume, and in the gradient and Hessian), so the volume is translation invariant.
+here (closure_volume, and in the gradient and Hessian), so the volume is translation invariant;
+the gravity integral's flux formula has the same gap, closed likewise (gravity_closure).
 
 Residual (the stopping test): max over vertices of |g_i| / a_i (a_i: one third of the adjacent
 face area), a pressure-like quantity [gamma / r]: the pointwise mismatch of 2H - p on free vertices
@@ -141,10 +142,117 @@ def closure_volume(mesh):
     return float(np.sum(m * s))
 
 
+class _Dual:
+    """Value, gradient (k, 4) and Hessian (k, 4, 4) of k per-edge functions of the contact
+    edge's (x_i, phi_i, x_j, phi_j): second-order forward differentiation, exact to rounding."""
+
+    __slots__ = ("v", "g", "h")
+
+    def __init__(self, v, g, h):
+        self.v, self.g, self.h = v, g, h
+
+    def __add__(self, o):
+        if isinstance(o, _Dual):
+            return _Dual(self.v + o.v, self.g + o.g, self.h + o.h)
+        return _Dual(self.v + o, self.g, self.h)
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return _Dual(-self.v, -self.g, -self.h)
+
+    def __sub__(self, o):
+        return self + (-o)
+
+    def __rsub__(self, o):
+        return (-self) + o
+
+    def __mul__(self, o):
+        if isinstance(o, _Dual):
+            outer = self.g[:, :, None] * o.g[:, None, :]
+            return _Dual(self.v * o.v, self.v[:, None] * o.g + o.v[:, None] * self.g,
+                         self.v[:, None, None] * o.h + o.v[:, None, None] * self.h
+                         + outer + outer.transpose(0, 2, 1))
+        return _Dual(self.v * o, self.g * o, self.h * o)
+
+    __rmul__ = __mul__
+
+    def _chain(self, f, f1, f2):
+        outer = self.g[:, :, None] * self.g[:, None, :]
+        return _Dual(f, f1[:, None] * self.g, f1[:, None, None] * self.h + f2[:, None, None] * outer)
+
+    def sin(self):
+        return self._chain(np.sin(self.v), np.cos(self.v), -np.sin(self.v))
+
+    def cos(self):
+        return self._chain(np.cos(self.v), -np.sin(self.v), -np.cos(self.v))
+
+
+def _cross(u, v):
+    return u[0] * v[1] - u[1] * v[0]
+
+
+# Gauss-Legendre nodes on [0, 1] for the gap's flux along a contact edge (the integrand is
+# analytic in s; 8 nodes are exact to rounding for edges spanning up to ~1 rad).
+_GAP_NODES, _GAP_WEIGHTS = np.polynomial.legendre.leggauss(8)
+_GAP_NODES, _GAP_WEIGHTS = 0.5 * (_GAP_NODES + 1.0), 0.5 * _GAP_WEIGHTS
+
+
+def gravity_closure(mesh, gravity):
+    """The gravity integral's flux through the chord-arc gaps of the contact edges, with its
+    derivatives in (x_i, phi_i, x_j, phi_j) per edge: (total, grad (k, 4), hess (k, 4, 4)).
+
+    The gap of edge i -> j is the ruled ribbon q(s, u) = c(s) + u (h(s) - c(s)) between the
+    chord c(s) and the arc h(s) = (cos, sin)(phi_i + s d) at x(s) = x_i + s (x_j - x_i); the flux
+    of (H, 0, 0), H = -(gx x^2/2 + gy x y + gz x z) (clam3d.energy), integrated exactly in u and
+    by Gauss-Legendre in s, with the sign that closes the flux volume (closure_volume is the
+    same integral with H = x)."""
+    e = mesh.contact_edges
+    k = len(e)
+    i, j = e[:, 0], e[:, 1]
+    x = mesh.vertices[:, 0]
+    phi = mesh.phi
+    zero_g, zero_h = np.zeros((k, 4)), np.zeros((k, 4, 4))
+
+    def var(value, slot):
+        g = zero_g.copy()
+        g[:, slot] = 1.0
+        return _Dual(value, g, zero_h)
+
+    xi, pi, xj = var(x[i], 0), var(phi[i], 1), var(x[j], 2)
+    d = var(_wrap(phi[j] - phi[i]), 3) - _Dual(np.zeros(k), zero_g + [0, 1, 0, 0], zero_h)
+    gx, gy, gz = (float(q) for q in gravity)
+    pj = pi + d
+    a = (pi.cos(), pi.sin())
+    b = (pj.cos(), pj.sin())
+    cp = (b[0] - a[0], b[1] - a[1])
+    total = _Dual(np.zeros(k), zero_g, zero_h)
+    for s, w in zip(_GAP_NODES, _GAP_WEIGHTS):
+        c = (a[0] + s * cp[0], a[1] + s * cp[1])
+        theta = pi + s * d
+        ct, st = theta.cos(), theta.sin()
+        dd = (ct - c[0], st - c[1])
+        ddp = (-(d * st) - cp[0], d * ct - cp[1])
+        alpha = _cross(cp, dd)
+        beta = _cross(ddp, dd)
+        xs = xi + s * (xj - xi)
+        gc = gy * c[0] + gz * c[1]
+        gd = gy * dd[0] + gz * dd[1]
+        moment = gc * alpha + 0.5 * (gc * beta + gd * alpha) + (1.0 / 3.0) * (gd * beta)
+        flux = (-0.5 * gx) * (xs * xs) * (alpha + 0.5 * beta) - xs * moment
+        total = total + (-w) * flux
+    return float(np.sum(total.v)), total.g, total.h
+
+
 def closed_terms(mesh, energy):
-    """energy.terms(mesh) with the volume closed along the fiber wall (closure_volume)."""
+    """energy.terms(mesh) with the volume (closure_volume) and, when Bo > 0, the gravity
+    integral (gravity_closure) closed along the fiber wall."""
     out = dict(energy.terms(mesh))
     out["volume"] = out["volume"] + closure_volume(mesh)
+    if energy.bond != 0.0:
+        gap = gravity_closure(mesh, energy.gravity)[0]
+        out["gravity"] = out["gravity"] + gap
+        out["energy"] = out["energy"] + energy.bond * gap
     return out
 
 
@@ -236,6 +344,12 @@ def reduced_gradient(mesh, energy, pressure, dirs, conormal):
     cb = cx * conormal[:, 0] + cphi * conormal[:, 1]
     b += cb
     g -= pressure * cb
+    if energy.bond != 0.0:
+        _, gg, _ = gravity_closure(mesh, energy.gravity)
+        e = mesh.contact_edges
+        for k, col in ((0, 0), (1, 2)):
+            np.add.at(g, e[:, k], energy.bond * (gg[:, col] * conormal[e[:, k], 0]
+                                                 + gg[:, col + 1] * conormal[e[:, k], 1]))
     return g, b, grad3
 
 
@@ -277,6 +391,19 @@ def reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3):
     cols += [ci, cj, cj, ci]
     vals += [-pressure * (-s1 * nx[ci] * nphi[ci] + m * s2 * nphi[ci] ** 2),
              -pressure * (s1 * nx[cj] * nphi[cj] + m * s2 * nphi[cj] ** 2), cij, cij]
+    if energy.bond != 0.0:
+        # the gravity integral's gap term, bond * (x_i, phi_i, x_j, phi_j) Hessian per edge
+        _, _, gh = gravity_closure(mesh, energy.gravity)
+        u = np.column_stack([nx[ci], nphi[ci], nx[cj], nphi[cj]])
+        ui = u.copy()
+        ui[:, 2:] = 0.0
+        uj = u - ui
+        hii = np.einsum("ka,kab,kb->k", ui, gh, ui)
+        hjj = np.einsum("ka,kab,kb->k", uj, gh, uj)
+        hij = np.einsum("ka,kab,kb->k", ui, gh, uj)
+        rows += [ci, cj, ci, cj]
+        cols += [ci, cj, cj, ci]
+        vals += [energy.bond * hii, energy.bond * hjj, energy.bond * hij, energy.bond * hij]
     h = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(n, n))
     return h.tocsc()
