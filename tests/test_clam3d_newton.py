@@ -98,3 +98,23 @@ def test_wetting_follows_the_mesh_through_upkeep():
     assert np.all(w[left] == 0.25) and np.all(w[~left] == 0.75)
     with pytest.raises(ValueError, match="loops"):
         Energy(wetting=(0.1, 0.2, 0.3)).edge_weights(finer)
+
+
+def test_closed_volume_and_gravity_follow_a_translation_exactly():
+    from clam3d.start import clamshell_start
+
+    barrel_mesh, _, _, _ = _setup(0.3)
+    clamshell = clamshell_start(37.8, 30.0, 0.4)
+    energy = Energy(wetting=0.8, bond=0.3, gravity=tuple(GRAVITY))  # axial component 0.2
+    for mesh in (barrel_mesh, clamshell):
+        shifted = mesh.with_vertices(mesh.vertices + [2.5, 0.0, 0.0])
+        before, after = closed_terms(mesh, energy), closed_terms(shifted, energy)
+        # the liquid is the same: the volume closed along the wall does not see the shift
+        # (rounding only), and the integral of height -g.X dV changes by -g_x * 2.5 * V
+        assert after["volume"] == pytest.approx(before["volume"], rel=1e-12)
+        assert after["gravity"] - before["gravity"] == pytest.approx(
+            -GRAVITY[0] * 2.5 * before["volume"], rel=1e-10)
+    # the open flux formula alone does see it on a clamshell (its chord polygon's projected
+    # area; a revolved barrel's two loops cancel)
+    shifted = clamshell.with_vertices(clamshell.vertices + [2.5, 0.0, 0.0])
+    assert abs(energy.terms(shifted)["volume"] - energy.terms(clamshell)["volume"]) > 1e-4
