@@ -252,12 +252,15 @@ def smooth(mesh, factor=SMOOTH_FACTOR, sweeps=SMOOTH_SWEEPS):
     edges = mesh.edges()
     n = len(v)
     deg = np.bincount(edges.ravel(), minlength=n).astype(float)
-    c = np.flatnonzero(mesh.on_fiber)
     e = mesh.contact_edges
-    nxt = np.empty(n, dtype=np.int64)
-    prv = np.empty(n, dtype=np.int64)
+    # contact vertices slide along their loop: each is the tail of exactly one contact edge
+    # (a vertex flagged on the fiber that no contact edge reaches is left where it is)
+    c = e[:, 0]
+    nxt = np.full(n, -1, dtype=np.int64)
+    prv = np.full(n, -1, dtype=np.int64)
     nxt[e[:, 0]] = e[:, 1]
     prv[e[:, 1]] = e[:, 0]
+    c = c[prv[c] >= 0]
     free = ~mesh.on_fiber
     for _ in range(sweeps):
         acc = np.zeros_like(v)
