@@ -8,7 +8,8 @@
    the same scene through clam3d.to_evolver / run_evolver from clamshell_start at h = 0.5.
 2. Pendant clamshells at Bo = 0.0218, theta = 30 deg, V_R in {50, 200, 400}.
 3. Stability: the validation clamshell, the (100, 20) barrel and the (10, 60) barrel.
-Every number printed is measured here; nothing is quoted except the Evolver run the lead made.
+Every number printed is measured here. Evolver's levels get the same h^2 Richardson estimate
+(each refinement halves its edges).
 """
 
 import argparse
@@ -18,11 +19,10 @@ import time
 import clam3d
 
 VALIDATION = clam3d.Scene(37.8, 30.0, shape="clamshell")
-H_FULL = (0.5, 0.25, 0.125)
+H_FULL = (0.5, 0.25, 0.125, 0.0625, 0.03125)
 H_QUICK = (0.5, 0.25)
 PENDANT = (50.0, 200.0, 400.0)
 BOND = 0.0218
-LEAD_EVOLVER = "lead's Evolver run (clamshell_start h=0.5, levels=3): 36.80, 36.06, 35.84, 35.79"
 
 
 def row(eq):
@@ -45,6 +45,20 @@ def sequence(scene, hs):
     return out
 
 
+def evolver(scene):
+    """The same scene in Surface Evolver (datafile from clam3d.to_evolver), three refinements."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = clam3d.to_evolver(scene, f"{tmp}/s.fe", edge_length=0.5, levels=3)
+        t = time.perf_counter()
+        rows = clam3d.run_evolver(path, timeout=1800)
+        for r in rows:
+            print(f"Evolver level {r['level']}: {r['facets']:6d} facets E = {r['energy']:.6f}"
+                  f" thick {r['thickness']:.5f} length {r['length']:.5f} p {r['pressure']:.5f}")
+        a, b = rows[-2], rows[-1]
+        print(f"Evolver Richardson energy (h^2): {b['energy'] + (b['energy'] - a['energy']) / 3:.6f};"
+              f" wall time {time.perf_counter() - t:.1f} s")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -54,20 +68,16 @@ def main():
     clam3d.solve_mesh(clam3d.Scene(20.0, 60.0, shape="clamshell"), edge_length=0.5)  # warm
     print("== validation clamshell V_R = 37.8, theta = 30, Bo = 0 ==")
     sequence(VALIDATION, hs)
-    print(LEAD_EVOLVER)
     if args.evolver and clam3d.evolver.evolver_available():
-        with tempfile.TemporaryDirectory() as tmp:
-            path = clam3d.to_evolver(VALIDATION, f"{tmp}/v.fe", edge_length=0.5, levels=3)
-            t = time.perf_counter()
-            for r in clam3d.run_evolver(path):
-                print(f"Evolver level {r['level']}: {r['facets']:6d} facets E = {r['energy']:.6f}"
-                      f" thick {r['thickness']:.5f} length {r['length']:.5f} p {r['pressure']:.5f}")
-            print(f"Evolver wall time {time.perf_counter() - t:.1f} s")
+        evolver(VALIDATION)
     print(f"== pendant clamshells Bo = {BOND}, theta = 30 ==")
     for v in PENDANT[:1] if args.quick else PENDANT:
         print(f"-- V_R = {v:g}")
-        out = sequence(clam3d.Scene(v, 30.0, bond=BOND, shape="clamshell"), hs[:2])
+        scene = clam3d.Scene(v, 30.0, bond=BOND, shape="clamshell")
+        out = sequence(scene, hs[:2] if v > 50.0 else hs[:4])
         print(f"   centroid depth z = {out[-1][1].centroid[2]:.5f}")
+        if v == 50.0 and args.evolver and clam3d.evolver.evolver_available():
+            evolver(scene)
     print("== stability ==")
     for scene in (VALIDATION, clam3d.Scene(100.0, 20.0), clam3d.Scene(10.0, 60.0)):
         eq = clam3d.solve_mesh(scene, max_time=120.0)
