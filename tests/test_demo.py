@@ -23,12 +23,8 @@ def test_demo_writes_its_table_and_figure(demo):
     assert list(table["morphology"])[:3] == ["barrel", "clamshell", "clamshell"]
 
 
-def test_demo_reports_every_case_honestly(demo):
+def test_demo_solves_converge_and_the_clamshells_are_stable(demo):
     _, frame = demo
-    # closed form, shooting and "slides" are exact answers; mesh rows carry their own verdict
-    exact_rows = frame[frame["method"].isin(["closed_form", "vertical_shooting", "slides"])]
-    assert exact_rows["converged"].all()
+    assert frame["converged"].all(), frame[["case", "converged", "reason"]].to_string()
     mesh_rows = frame[frame["method"] == "mesh"]
-    assert mesh_rows["energy [gamma r^2]"].notna().all()
-    for _, row in mesh_rows.iterrows():
-        assert row["converged"] or "stalled" in row["reason"] or "tol" in row["reason"]
+    assert mesh_rows["stable"].eq(True).all()
