@@ -91,9 +91,14 @@ def test_clamshell_hangs_below_and_is_stable(clamshell_60):
     assert contact_crossings(mesh) == 0
 
 
-# The lead's Surface Evolver run of the validation clamshell (benchmarks/bench_clamshell.py):
-# 36.06, 35.84, 35.79 at h = 0.25, 0.125, 0.0625; its Richardson estimate (error ~ h^2) 35.774.
-EVOLVER_VALIDATION_ENERGY = 35.774
+# Surface Evolver 2.70 on clam3d.to_evolver's datafile of the validation clamshell
+# (clamshell_start at h = 0.5, three refinements; `python benchmarks/bench_clamshell.py
+# --evolver`, re-run live in tests/test_clam3d_export.py when marked slow): energies 36.0492,
+# 35.8471, 35.7947 at 2680, 10720, 42880 facets, Richardson estimate (error ~ h^2) 35.7772;
+# thickness 1.9060 and wetted length 7.6715 at the finest level.
+EVOLVER_VALIDATION_ENERGY = 35.7772
+EVOLVER_VALIDATION_THICKNESS = 1.9060
+EVOLVER_VALIDATION_LENGTH = 7.6715
 
 
 def test_validation_clamshell_converges_to_the_evolver_estimate():
@@ -112,11 +117,12 @@ def test_validation_clamshell_converges_to_the_evolver_estimate():
     # measured 1.4e-4 apart; 5e-4 leaves room for both Richardson estimates' own h^4 terms
     # and is well inside the h = 0.125 energy's own error (1.3e-3), so it can fail
     assert abs(estimate / EVOLVER_VALIDATION_ENERGY - 1) <= 5e-4
-    # Evolver's wetted length 7.671 (ours extrapolates to 7.679); thickness is read off
-    # vertices sampling the apex, so only its h = 0.125 value to 1 % of Evolver's 1.918
+    # wetted length: ours extrapolates to 7.679, Evolver's finest is 7.6715 (its own h^2 error
+    # ~1e-3); thickness is read off vertices sampling the apex, so only its h = 0.125 value,
+    # to the 1 % the issue asks
     length = fine.length + (fine.length - coarse.length) / 3.0
-    assert abs(length / 7.671 - 1) <= 2e-3
-    assert abs(fine.thickness / 1.918 - 1) <= 1e-2
+    assert abs(length / EVOLVER_VALIDATION_LENGTH - 1) <= 2e-3
+    assert abs(fine.thickness / EVOLVER_VALIDATION_THICKNESS - 1) <= 1e-2
 
 
 def test_pendant_clamshell_converges():

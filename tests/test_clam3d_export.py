@@ -120,3 +120,23 @@ def test_plot_draws_three_views(tmp_path, scene, method):
     path = tmp_path / "drop.png"
     fig.savefig(path, dpi=50)
     assert path.stat().st_size > 5000
+
+
+@pytest.mark.slow
+@pytest.mark.evolver
+@pytest.mark.skipif(not evolver_available(), reason="Surface Evolver (evolver-nox) not installed")
+def test_validation_clamshell_against_evolver_live(tmp_path):
+    """Evolver, refined three times on our datafile, against our Richardson estimate."""
+    import clam3d
+
+    scene = Scene(37.8, 30.0, shape="clamshell")
+    rows = run_evolver(to_evolver(scene, tmp_path / "v.fe", edge_length=0.5, levels=3),
+                       timeout=1500)
+    se = rows[-1]["energy"] + (rows[-1]["energy"] - rows[-2]["energy"]) / 3.0
+    a = clam3d.solve_mesh(scene, edge_length=0.125, stability=False)
+    b = clam3d.solve_mesh(scene, edge_length=0.0625, stability=False)
+    ours = b.energy + (b.energy - a.energy) / 3.0
+    # the issue's bounds: energy within 0.2 %, thickness and wetted length within 1 %
+    assert abs(ours / se - 1) <= 2e-3
+    assert abs(b.thickness / rows[-1]["thickness"] - 1) <= 1e-2
+    assert abs(b.length / rows[-1]["length"] - 1) <= 1e-2
