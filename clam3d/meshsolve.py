@@ -10,7 +10,7 @@ import barrel
 from . import _kernels
 from .energy import Energy
 from .mesh import Mesh, contact_crossings, contact_loops, revolve, subdivide
-from .newton import closed_terms, minimise
+from .newton import closed_terms, closure_volume, gravity_closure, minimise
 from .result import Equilibrium
 from .scene import Scene
 from .stability import stability as _stability
@@ -293,10 +293,12 @@ def centroid(mesh):
     integral of x dV = flux of (x^2 / 2, 0, 0), of y dV = flux of (x y, 0, 0), of z dV = flux
     of (x z, 0, 0) through the liquid-vapour surface: fields along x carry no flux through the
     fiber wall, and the flat-triangle integrals are exact (clam3d._kernels.face_terms, whose
-    gravity integral with g = -e_k is exactly this flux)."""
-    vol = _kernels.face_terms(mesh.vertices, mesh.faces, 0.0, 0.0, 0.0)[1]
+    gravity integral with g = -e_k is exactly this flux). Like the reported volume, both are
+    closed along the fiber wall through the contact edges' chord-arc gaps
+    (clam3d.newton.closure_volume, gravity_closure)."""
+    vol = _kernels.face_terms(mesh.vertices, mesh.faces, 0.0, 0.0, 0.0)[1] + closure_volume(mesh)
     moments = [_kernels.face_terms(mesh.vertices, mesh.faces, *(-np.eye(3)[k]))[2]
-               for k in range(3)]
+               + gravity_closure(mesh, tuple(-np.eye(3)[k]))[0] for k in range(3)]
     return tuple(float(m / vol) for m in moments)
 
 
