@@ -1,1 +1,1 @@
-"""Sweeps, fitted correlations, reports and the ``fiberdrop`` command line."""
+"""Fitted correlations, reports, the demo and the ``fiberdrop`` command line."""
