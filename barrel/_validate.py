@@ -50,5 +50,6 @@ def _first(arr, bad):
 
 
 def scalar_or_array(arr):
-    """Python float for 0-d results, the array itself otherwise."""
-    return float(arr) if np.ndim(arr) == 0 else arr
+    """Python scalar (float, int or bool, by dtype) for 0-d results, the array otherwise."""
+    arr = np.asarray(arr)
+    return arr.item() if arr.ndim == 0 else arr

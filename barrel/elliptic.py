@@ -375,14 +375,7 @@ def _barrel(eps, theta_deg):
         "has_inflection": a * n > 1.0,
         "projected_area": 4.0 * _shadow_integral(g),
     }
-    out = {}
-    for key, val in fields.items():
-        val = val.reshape(shape)
-        if key == "has_inflection":
-            out[key] = bool(val) if val.ndim == 0 else val
-        else:
-            out[key] = scalar_or_array(val)
-    return Barrel(**out)
+    return Barrel(**{key: scalar_or_array(val.reshape(shape)) for key, val in fields.items()})
 
 
 def _solve_thickness(vol, theta):

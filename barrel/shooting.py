@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ._validate import as_float_array, check_range
+from ._validate import as_float_array, check_range, scalar_or_array
 
 #: Runge-Kutta scheme of ``solve_ivp``: eighth order, so tight tolerances stay cheap.
 ODE_METHOD = "DOP853"
@@ -210,13 +210,10 @@ def shoot(n, contact_angle, rtol=1e-10, pressure_guess=None):
     if n.ndim == 0:
         out["wall_time"] = np.float64(time.perf_counter() - start)
 
-    def pack(arr):
-        return arr.item() if arr.ndim == 0 else arr
-
-    fields = {k: pack(v) for k, v in out.items()}
+    fields = {k: scalar_or_array(v) for k, v in out.items()}
     return ShotBarrel(
-        n=pack(n.copy()), contact_angle=pack(theta_deg.copy()),
-        area_sl=pack(2.0 * np.pi * out["length"]), thickness=pack(n - 1.0),
+        n=scalar_or_array(n.copy()), contact_angle=scalar_or_array(theta_deg.copy()),
+        area_sl=scalar_or_array(2.0 * np.pi * out["length"]), thickness=scalar_or_array(n - 1.0),
         rtol=rtol, **fields,
     )
 

@@ -58,7 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ._validate import as_float_array, check_range
+from ._validate import as_float_array, check_range, scalar_or_array
 from .elliptic import from_volume
 from .shooting import ODE_METHOD, ODE_TOL_FACTOR
 
@@ -357,15 +357,11 @@ def vertical_barrel(volume, advancing_angle, receding_angle, bond, rtol=1e-10):
     if vol.ndim == 0:
         out["wall_time"] = np.float64(time.perf_counter() - start)
 
-    def pack(arr):
-        arr = np.asarray(arr)
-        return arr.item() if arr.ndim == 0 else arr
-
-    fields = {k: pack(v) for k, v in out.items()}
+    fields = {k: scalar_or_array(v) for k, v in out.items()}
     return VerticalBarrel(
-        bond=pack(bond.copy()), advancing_angle=pack(adv.copy()),
-        receding_angle=pack(rec.copy()), bottom_angle=pack(adv.copy()),
-        area_sl=pack(2.0 * np.pi * out["length"]), sliding_volume=pack(slide),
+        bond=scalar_or_array(bond.copy()), advancing_angle=scalar_or_array(adv.copy()),
+        receding_angle=scalar_or_array(rec.copy()), bottom_angle=scalar_or_array(adv.copy()),
+        area_sl=scalar_or_array(2.0 * np.pi * out["length"]), sliding_volume=scalar_or_array(slide),
         rtol=rtol, **fields,
     )
 
