@@ -11,8 +11,9 @@ from dataclasses import dataclass, replace
 
 import barrel
 
+from . import accuracy as acc
 from .meshsolve import solve_mesh
-from .result import Equilibrium
+from .result import Equilibrium, Estimates, StabilityRecord
 from .scene import Scene
 
 METHODS = ("auto", "closed_form", "vertical_shooting", "mesh")
@@ -26,6 +27,17 @@ EXACT_EIGENVALUES = 6
 #: |component| of the gravity direction below which it counts as zero (horizontal or
 #: vertical fiber); gravity directions are normalised, so this is a pure angle (~2e-7 deg).
 AXIS_TOL = 1e-9
+#: Relative error of the closed form's outputs: rounding. The worst measured against the
+#: 40-digit mpmath reference (tests/reference.py, README) is 4.5e-12, for drops with
+#: n - 1 below 1e-3; 6e-14 elsewhere.
+CLOSED_FORM_ERROR = 5e-12
+#: Shooting's outputs are within this many times its rtol of the closed form (worst 5.3 over
+#: 35 barrels and rtol 1e-4 .. 1e-12, benchmarks/bench_shooting.py).
+SHOOTING_ERROR = 6.0
+#: shape="auto": candidates whose energy intervals overlap are re-solved with the accuracy
+#: divided by COMPARE_REFINE, down to COMPARE_FLOOR, until the intervals separate.
+COMPARE_REFINE = 10.0
+COMPARE_FLOOR = 1e-6
 
 
 @dataclass(frozen=True)
@@ -114,7 +126,7 @@ def choose(scene):
         + ", ".join(effects)), tuple(effects))
 
 
-def solve(scene, method="auto", **options):
+def solve(scene, method="auto", accuracy=None, **options):
     """Solve a scene by the method :func:`choose` picks, or by the one forced.
 
     Parameters
@@ -123,6 +135,11 @@ def solve(scene, method="auto", **options):
     method : str
         "auto" (follow :func:`choose`), or force "closed_form", "vertical_shooting" or "mesh"
         (for cross-checks; a forced method must be able to pose the scene).
+    accuracy : float, optional
+        Relative energy error to reach, in (0, 0.1] (default 1e-3 for the mesh; the closed
+        form and shooting are far more accurate and report their own errors against it).
+        shape="auto" compares candidates' energies as intervals at this accuracy and refines
+        them while the intervals overlap.
     **options
         Passed to the mesh solver (edge_length, tol, initial, refinements, max_time,
         callback, ...) and, for vertical_shooting, ``rtol``.
@@ -136,6 +153,8 @@ def solve(scene, method="auto", **options):
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if accuracy is not None:
+        accuracy = acc.check_accuracy(accuracy)
     choice = choose(scene)
     if method == "auto":
         if choice.method == "unsupported":
@@ -148,11 +167,11 @@ def solve(scene, method="auto", **options):
     if method == "slides":
         return _slides(scene, reason, effects)
     if method == "closed_form":
-        return _closed_form(scene, reason, effects)
+        return _closed_form(scene, reason, effects, accuracy)
     if method == "vertical_shooting":
-        return _vertical(scene, reason, effects, options.get("rtol", 1e-10))
+        return _vertical(scene, reason, effects, options.get("rtol", 1e-10), accuracy)
     if method == "compare":
-        return _compare(scene, reason, effects, options)
+        return _compare(scene, reason, effects, accuracy, options)
     if scene.has_hysteresis and choice.method in ("vertical_shooting", "slides") \
             and scene.bond > 0.0:
         if choice.method == "slides":
@@ -160,7 +179,7 @@ def solve(scene, method="auto", **options):
         # one wetting coefficient per contact loop: bottom (lower x) at the advancing angle,
         # top from the axial force balance, as for the shooting (DESIGN.md section 2)
         options.setdefault("contact_angles", vertical_contact_angles(scene))
-    eq = solve_mesh(scene, **options)
+    eq = solve_mesh(scene, accuracy=accuracy, **options)
     return replace(eq, method="mesh", reason=f"{reason}; {eq.reason}", effects=effects,
                    scene=scene)
 
@@ -179,48 +198,66 @@ def vertical_contact_angles(scene):
     return bottom, math.degrees(math.acos(cos_top))
 
 
-def _closed_form(scene, reason, effects):
+def _closed_form(scene, reason, effects, accuracy=None):
     if scene.bond > 0.0:
         raise ValueError("method 'closed_form' needs bond = 0 (Carroll's barrel has no gravity)")
     if scene.shape == "clamshell":
         raise ValueError("method 'closed_form' answers barrels only, got shape='clamshell'")
     t0 = time.perf_counter()
     b = barrel.from_volume(scene.volume, scene.contact_angle)
-    eigenvalues, stable, symmetry, events = _exact_stability(scene)
+    record, events = _exact_stability(scene)
+    estimates = _relative_estimates(
+        b, CLOSED_FORM_ERROR, accuracy, "closed form: rounding (worst 4.5e-12 relative against "
+        "a 40-digit mpmath quadrature)")
     return Equilibrium(
         energy=b.energy, pressure=b.pressure, volume=b.volume, area_lv=b.area_lv,
         area_sl=b.area_sl, length=b.length, thickness=b.thickness, morphology="barrel",
         converged=True, residual=abs(b.volume / scene.volume - 1.0), iterations=0,
         wall_time=time.perf_counter() - t0, method="closed_form", reason=reason,
         effects=effects, centroid=(0.0, 0.0, 0.0), projected_area=b.projected_area,
-        eigenvalues=eigenvalues, stable=stable, symmetry_modes=symmetry, events=events,
-        contact_angles=(scene.contact_angle, scene.contact_angle), scene=scene)
+        stability=record, events=events,
+        contact_angles=(scene.contact_angle, scene.contact_angle), scene=scene,
+        estimates=estimates)
+
+
+def _relative_estimates(result, relative, accuracy, method):
+    """Estimates of a result whose outputs are each within ``relative`` of the exact value."""
+    errors = {name: relative * abs(getattr(result, name))
+              for name in ("energy", "pressure", "length", "thickness")}
+    met = None if accuracy is None else bool(errors["energy"] <= accuracy * abs(result.energy))
+    return Estimates(**{f"{k}_error": v for k, v in errors.items()}, requested=accuracy,
+                     met=met, method=method)
 
 
 def _exact_stability(scene):
-    """(eigenvalues, stable, symmetry_modes, events) of the exact barrel at Bo = 0 from the
-    axisymmetric eigenproblem (barrel.stability), in the mesh route's convention: the lowest
+    """(StabilityRecord, events) of the exact barrel at Bo = 0 from the axisymmetric
+    eigenproblem (barrel.stability), in the mesh route's convention: the lowest
     EXACT_EIGENVALUES over all azimuthal numbers, an m >= 1 eigenvalue listed twice (cos and
     sin), the translation removed and reported. Outside its range, or unconverged: unknown."""
     try:
         st = barrel.stability(scene.volume, scene.contact_angle, modes=EXACT_MODES)
     except ValueError as exc:
-        return (), None, None, (f"stability not computed: {exc}",)
+        return StabilityRecord(), (f"stability not computed: {exc}",)
     values = sorted(v for m, vals in st.eigenvalues.items() for v in vals * (1 if m == 0 else 2))
     note = (f"stability from the exact axisymmetric eigenproblem (barrel.stability, no mesh): "
             f"lowest eigenvalue {st.lowest:.6g} in azimuthal mode m = {st.lowest_mode}, "
             f"error estimate {st.error:.1g}" + ("" if st.converged else
                                                 "; not converged: no verdict"))
-    return (tuple(values[:EXACT_EIGENVALUES]), bool(st.stable) if st.converged else None,
-            {"translation x": st.translation}, (note,))
+    return (StabilityRecord(eigenvalues=tuple(values[:EXACT_EIGENVALUES]),
+                            stable=bool(st.stable) if st.converged else None,
+                            symmetry_modes={"translation x": st.translation}), (note,))
 
 
-def _vertical(scene, reason, effects, rtol):
+def _vertical(scene, reason, effects, rtol, accuracy=None):
     if not scene.has_hysteresis:
         raise ValueError("method 'vertical_shooting' needs advancing_angle and receding_angle")
     vb = barrel.vertical_barrel(scene.volume, scene.advancing_angle, scene.receding_angle,
                                 scene.bond, rtol=rtol)
-    return Equilibrium(
+    estimates = _relative_estimates(
+        vb, SHOOTING_ERROR * rtol, accuracy,
+        f"ODE shooting: {SHOOTING_ERROR:g} x rtol = {rtol:g} (the worst error over 35 barrels "
+        "against the closed form, benchmarks/bench_shooting.py)")
+    return Equilibrium(estimates=estimates,
         energy=vb.energy, pressure=vb.pressure, volume=vb.volume, area_lv=vb.area_lv,
         area_sl=vb.area_sl, length=vb.length, thickness=vb.thickness, morphology="barrel",
         converged=bool(vb.converged), residual=vb.residual, iterations=vb.iterations,
@@ -241,39 +278,75 @@ def _slides(scene, reason, effects):
         energy=nan, pressure=nan, volume=scene.volume, area_lv=nan, area_sl=nan, length=nan,
         thickness=nan, morphology="none", converged=True, residual=0.0, iterations=0,
         wall_time=0.0, method="slides", reason=reason, effects=effects, scene=scene,
-        sliding_volume=held)
+        sliding_volume=held, outcome="no equilibrium",
+        estimates=Estimates(energy_error=0.0, method="no static state: exact statement"))
 
 
-def _compare(scene, reason, effects, options):
-    """shape='auto': solve each candidate; return the stable one of lowest energy.
+def _compare(scene, reason, effects, accuracy, options):
+    """shape='auto': solve each candidate; return the stable one of lowest energy, comparing
+    energies as intervals (energy -+ energy_error).
 
     A zero-gravity barrel candidate is the closed form with its exact stability
     (barrel.stability: unstable below the roll-up volume), no mesh. Mesh candidates are
-    converged to COMPARE_TOL unless ``tol`` is given: ample to rank energies that differ in
-    the third digit or earlier.
+    solved at ``accuracy`` (default 1e-3) and converged to COMPARE_TOL unless ``tol`` is given.
+    While the two best candidates' intervals overlap, the mesh ones are re-solved with the
+    accuracy divided by COMPARE_REFINE (down to COMPARE_FLOOR); if they still overlap, the
+    result says "equal within the error". Every candidate is in ``candidates``.
     """
     opts = dict(options)
     opts.setdefault("tol", COMPARE_TOL)
+    level = acc.DEFAULT_ACCURACY if accuracy is None else accuracy
     candidates, missing = [], []
     for shape in ("barrel", "clamshell"):
         sub = scene.with_shape(shape)
         try:
-            eq = solve(sub) if choose(sub).method == "closed_form" else solve(sub, **opts)
+            eq = (solve(sub, accuracy=accuracy) if choose(sub).method == "closed_form"
+                  else solve(sub, accuracy=level, **opts))
         except NotImplementedError as exc:
             missing.append(f"{shape} not available: {exc}")
             continue
         candidates.append(eq)
     if not candidates:
         raise NotImplementedError("; ".join(missing))
-    ranked = sorted(candidates, key=lambda c: (
-        0 if (c.converged and c.stable) else 1 if (c.converged and c.stable is None) else 2,
-        c.energy))
-    best = ranked[0]
+    notes = []
+    while True:
+        ranked = sorted(candidates, key=_rank)
+        best = ranked[0]
+        rival = ranked[1] if len(ranked) > 1 and _rank(ranked[1])[0] == _rank(best)[0] else None
+        if rival is None or not acc.overlap(best, rival):
+            break
+        finer = level / COMPARE_REFINE
+        if finer < COMPARE_FLOOR or "edge_length" in opts:
+            notes.append(f"equal within the error: {_interval(best)} and {_interval(rival)} "
+                         "overlap; the lower is returned")
+            break
+        notes.append(f"energies {_interval(best)} and {_interval(rival)} overlapped at "
+                     f"accuracy {level:g}: mesh candidates re-solved at {finer:g}")
+        level = finer
+        candidates = [c if c.method != "mesh" else
+                      solve(scene.with_shape(c.scene.shape), accuracy=level, **opts)
+                      for c in candidates]
     summary = "; ".join(
-        f"{c.morphology}: E = {c.energy:.6g}, "
+        f"{c.morphology}: E = {_interval(c)}, "
         + ("stable" if c.stable else "unstable" if c.stable is False else "stability unknown")
         + ("" if c.converged else ", not converged") for c in candidates)
     if not (best.converged and best.stable):
         summary += "; no candidate is both converged and known stable"
-    summary = "; ".join([summary] + missing)
-    return replace(best, reason=f"{reason} ({summary})", effects=effects, scene=scene)
+    summary = "; ".join([summary] + notes + missing)
+    table = tuple({"morphology": c.morphology, "shape": c.scene.shape, "energy": c.energy,
+                   "energy_error": c.energy_error, "stable": c.stable,
+                   "converged": c.converged, "method": c.method,
+                   "accuracy": c.estimates.requested} for c in candidates)
+    return replace(best, reason=f"{reason} ({summary})", effects=effects, scene=scene,
+                   candidates=table)
+
+
+def _rank(c):
+    """Sort key: converged and stable first, then stability unknown, then the rest; by energy."""
+    return (0 if (c.converged and c.stable) else 1 if (c.converged and c.stable is None) else 2,
+            c.energy)
+
+
+def _interval(c):
+    err = c.energy_error
+    return f"{c.energy:.7g} +- {err:.2g}" if math.isfinite(err) else f"{c.energy:.7g} (no estimate)"

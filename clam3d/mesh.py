@@ -6,7 +6,7 @@ the liquid-vapour surface; faces are oriented with their normal out of the liqui
 (x, phi = atan2(z, y)).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -65,6 +65,68 @@ class Mesh:
     def contact_loops(self):
         """Contact loops as a list of ordered vertex-index arrays (face orientation)."""
         return contact_loops(self.contact_edges)
+
+
+@dataclass(frozen=True)
+class Sizing:
+    """Target edge length over the surface: h(X) = h * min(max(rho, 1), cap)^grade [r].
+
+    rho is the distance of X from the fiber axis. grade = 0 is a uniform mesh; grade > 0
+    keeps the edges fine near the fiber and the contact line, where the surface curves on
+    the fiber's scale, and lets them grow on the far free surface of a large drop, whose
+    curvature falls like 1 / rho. With discretisation error density ~ h^2 kappa^2 per unit
+    area and kappa ~ 1 / rho, grade = 1/2 minimises the error for a given number of
+    triangles (clam3d.accuracy). Every nested-iteration level halves h and keeps the grade,
+    so the levels stay a family of one mesh and their h^2 error expansion holds.
+
+    Attributes
+    ----------
+    h : float
+        Edge length at the fiber (rho <= 1) [r], > 0.
+    grade : float
+        Exponent of the growth with rho [-], >= 0.
+    cap : float
+        rho beyond which the edge length stops growing [r], >= 1.
+    """
+
+    h: float
+    grade: float = 0.0
+    cap: float = np.inf
+
+    def __post_init__(self):
+        if not (np.isfinite(self.h) and self.h > 0.0):
+            raise ValueError(f"edge_length must be a positive number of fiber radii, got {self.h}")
+        if not (np.isfinite(self.grade) and self.grade >= 0.0):
+            raise ValueError(f"grade must be >= 0, got {self.grade}")
+        if not self.cap >= 1.0:
+            raise ValueError(f"cap must be >= 1 fiber radius, got {self.cap}")
+
+    def at_radius(self, rho):
+        """Target edge length at distance rho from the axis [r], array-valued like rho."""
+        if self.grade == 0.0:
+            return self.h * np.ones_like(np.asarray(rho, dtype=np.float64))
+        return self.h * np.clip(rho, 1.0, self.cap) ** self.grade
+
+    def __call__(self, points):
+        """Target edge length at points (k, 3) [r], (k,)."""
+        points = np.asarray(points, dtype=np.float64)
+        return self.at_radius(np.hypot(points[..., 1], points[..., 2]))
+
+    def scaled(self, factor):
+        """The same grading with every edge length times ``factor`` (nested iteration: 1/2)."""
+        return replace(self, h=self.h * factor)
+
+    @property
+    def largest(self):
+        """Largest target edge length [r] (at rho = cap; infinite for an uncapped grade)."""
+        return self.h * self.cap ** self.grade
+
+
+def as_sizing(edge_length):
+    """A Sizing from a Sizing or a uniform edge length [r]."""
+    if isinstance(edge_length, Sizing):
+        return edge_length
+    return Sizing(float(edge_length))
 
 
 def unique_edges(faces):
@@ -157,8 +219,9 @@ def revolve(x, r, edge_length):
     x, r : (k,) float64
         The meridian, ordered from one contact line to the other: axial position and distance from
         the axis [fiber radii]; r = 1 at both ends (on the fiber).
-    edge_length : float
-        Target edge length h [fiber radii]. Rings are spaced h sqrt(3)/2 along the meridian and
+    edge_length : float or Sizing
+        Target edge length h [fiber radii], uniform or graded with the distance from the axis
+        (Sizing). Rings are spaced h sqrt(3)/2 along the meridian (h taken on the ring) and
         carry round(2 pi r / h) vertices, so triangles are close to equilateral.
 
     Returns
@@ -167,6 +230,7 @@ def revolve(x, r, edge_length):
         Oriented with normals out of the liquid (away from the fiber at the apex); the two end rings
         are the contact loops and lie exactly on the cylinder.
     """
+    sizing = as_sizing(edge_length)
     x = np.asarray(x, dtype=np.float64)
     r = np.asarray(r, dtype=np.float64)
     seg = np.hypot(np.diff(x), np.diff(r))
@@ -175,17 +239,21 @@ def revolve(x, r, edge_length):
     s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(r)))])
     spline_x = CubicSpline(s, x)
     spline_r = CubicSpline(s, r)
-    rings = max(2, int(np.ceil(s[-1] / (edge_length * np.sqrt(3.0) / 2.0))))
-    sk = np.linspace(0.0, s[-1], rings + 1)
+    # rings uniform in u = integral of ds / h(r(s)): spacing h sqrt(3)/2 where h is local
+    local = sizing.at_radius(r)
+    u = np.concatenate([[0.0], np.cumsum(np.diff(s) * 0.5 * (1.0 / local[1:] + 1.0 / local[:-1]))])
+    rings = max(2, int(np.ceil(u[-1] / (np.sqrt(3.0) / 2.0))))
+    sk = np.interp(np.linspace(0.0, u[-1], rings + 1), u, s)
     xk = spline_x(sk)
     rk = spline_r(sk)
     rk[0] = rk[-1] = 1.0
     xk[0], xk[-1] = x[0], x[-1]
+    hk = sizing.at_radius(rk)
     verts = []
     ring_ids = []
     ring_angles = []
     for k in range(rings + 1):
-        count = max(6, int(round(2.0 * np.pi * rk[k] / edge_length)))
+        count = max(6, int(round(2.0 * np.pi * rk[k] / hk[k])))
         offset = 0.5 * (k % 2)
         ang = 2.0 * np.pi * (np.arange(count + 1) + offset) / count
         start = len(verts)
@@ -362,20 +430,22 @@ def flip_edges(mesh, max_passes=5):
 def split_long_edges(mesh, edge_length, above=SPLIT_ABOVE):
     """Split every edge longer than above * edge_length at its midpoint (one pass, disjoint faces).
 
-    A contact edge's midpoint is taken in (x, phi) so that the new vertex lies on the fiber.
+    ``edge_length`` is a float or a Sizing (target at the edge's midpoint). A contact edge's
+    midpoint is taken in (x, phi) so that the new vertex lies on the fiber.
     """
     v = mesh.vertices
     faces = mesh.faces.tolist()
     emap = _edge_faces(mesh.faces)
     e = mesh.edges()
     length = np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
-    order = np.argsort(-length)
+    excess = length / as_sizing(edge_length)(0.5 * (v[e[:, 0]] + v[e[:, 1]]))
+    order = np.argsort(-excess)
     new_v = [row for row in v]
     on = list(mesh.on_fiber)
     touched = set()
     removed = set()
     for k in order:
-        if length[k] <= above * edge_length:
+        if excess[k] <= above:
             break
         a, b = (int(q) for q in e[k])
         sides = [s for s in ((a, b), (b, a)) if s in emap]
@@ -407,7 +477,7 @@ def split_long_edges(mesh, edge_length, above=SPLIT_ABOVE):
 def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
     """Collapse edges shorter than below * edge_length (one pass, disjoint neighbourhoods).
 
-    An edge is collapsed only if the link condition holds (the two ends share exactly the
+    ``edge_length`` is a float or a Sizing (target at the edge's midpoint). An edge is collapsed only if the link condition holds (the two ends share exactly the
     neighbours of the faces on the edge), it is not an interior edge joining two contact
     vertices, and no face turns over. A contact vertex keeps the merged vertex on the fiber.
     """
@@ -416,7 +486,8 @@ def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
     on = mesh.on_fiber
     e = mesh.edges()
     length = np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
-    short = np.flatnonzero(length < below * edge_length)
+    length = length / as_sizing(edge_length)(0.5 * (v[e[:, 0]] + v[e[:, 1]]))
+    short = np.flatnonzero(length < below)
     if len(short) == 0:
         return mesh
     emap = _edge_faces(faces)
@@ -538,9 +609,9 @@ def upkeep(mesh, edge_length):
     Parameters
     ----------
     mesh : Mesh
-    edge_length : float
+    edge_length : float or Sizing
         Target edge length h [fiber radii]; edges are kept within
-        [COLLAPSE_BELOW h, SPLIT_ABOVE h].
+        [COLLAPSE_BELOW h, SPLIT_ABOVE h] of the target at their midpoint.
     """
     mesh = absorb_slivers(mesh)
     mesh = split_long_edges(mesh, edge_length)

@@ -46,7 +46,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from . import _kernels
-from .mesh import Mesh, contact_crossings, upkeep
+from .mesh import Mesh, as_sizing, contact_crossings, upkeep
 
 # Displacement cap of one step, in edge lengths: keeps triangles from folding on a far start.
 STEP_CAP = 0.4
@@ -437,6 +437,12 @@ def _folds(old, new):
     return bool(np.any(np.einsum("ij,ij->i", co, cn) <= 0.0))
 
 
+def _step_scale(t, sizing, mesh):
+    """Largest factor <= 1 that keeps every vertex's move within STEP_CAP local edge lengths."""
+    big = np.max(np.abs(t) / sizing(mesh.vertices))
+    return min(1.0, STEP_CAP / big) if big > 0 else 1.0
+
+
 def _gradient_phase(state, energy, volume, edge_length, max_steps, switch_tol):
     """Projected (volume-constrained) gradient flow with a mass-lumped metric."""
     for _ in range(max_steps):
@@ -447,9 +453,9 @@ def _gradient_phase(state, energy, volume, edge_length, max_steps, switch_tol):
         if res <= switch_tol:
             return
         velocity = -g / areas
-        dt = GRADIENT_DT * edge_length**2
-        cap = STEP_CAP * edge_length / max(np.abs(velocity).max() * dt, 1e-300)
-        t = velocity * dt * min(1.0, cap)
+        sizing = as_sizing(edge_length)
+        dt = GRADIENT_DT * sizing.h**2  # the finest edges set the explicit step's limit
+        t = velocity * dt * _step_scale(velocity * dt, sizing, state.mesh)
         # restore the volume to first order along the a^-1-weighted volume gradient
         t += (volume - terms["volume"] - b @ t) / np.sum(b * b / areas) * b / areas
         new = displace(state.mesh, dirs, conormal, t)
@@ -501,8 +507,7 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
         dt = z + dp * y
         if not np.all(np.isfinite(dt)):
             return res, "non-finite Newton step"
-        big = np.abs(dt).max()
-        scale = min(1.0, STEP_CAP * edge_length / big) if big > 0 else 1.0
+        scale = _step_scale(dt, as_sizing(edge_length), state.mesh)
         weight = abs(state.pressure) + 1.0
         merit = _merit(terms, volume, weight)
         accepted = False
@@ -539,8 +544,8 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
     energy : clam3d.energy.Energy
     volume : float
         Target volume V0 [r^3].
-    edge_length : float
-        Target edge length h of the mesh upkeep [r].
+    edge_length : float or clam3d.mesh.Sizing
+        Target edge length h of the mesh upkeep [r], uniform or graded.
     tol : float
         KKT residual to stop at [gamma / r].
     max_gradient_steps, max_newton_steps : int

@@ -12,7 +12,7 @@ from scipy.optimize import brentq
 
 import barrel
 
-from .mesh import Mesh, _ring_zip, revolve
+from .mesh import Mesh, _ring_zip, as_sizing, revolve
 
 #: Samples of the starting meridian handed to the barrel mesher.
 PROFILE_SAMPLES = 2000
@@ -25,7 +25,8 @@ BISECTIONS = 52
 
 
 def barrel_start(volume, contact_angle, edge_length):
-    """The exact zero-gravity barrel of this volume and angle, revolved into a Mesh."""
+    """The exact zero-gravity barrel of this volume and angle, revolved into a Mesh
+    (edge_length: a float or a clam3d.mesh.Sizing [r])."""
     x, r = barrel.from_volume(volume, contact_angle).profile(PROFILE_SAMPLES)
     return revolve(x, r, edge_length)
 
@@ -47,8 +48,8 @@ def clamshell_start(volume, contact_angle, edge_length, side=(0.0, -1.0)):
     contact_angle : float
         Young contact angle [deg]; it places the sphere's centre as for a cap on a flat wall,
         1 - R cos(theta) from the axis, within the single-loop window.
-    edge_length : float
-        Target edge length [r].
+    edge_length : float or clam3d.mesh.Sizing
+        Target edge length [r], uniform or graded with the distance from the axis.
     side : (2,) float
         Direction (y, z) from the axis towards the drop; default below the fiber.
 
@@ -107,18 +108,31 @@ def _cap(radius, offset, side, edge_length):
             lo, hi = np.where(out, mid, lo), np.where(out, hi, mid)
         return 0.5 * (lo + hi)
 
-    n_beta = max(12, int(round(2.0 * np.pi * radius / edge_length)))
+    sizing = as_sizing(edge_length)
+
+    def ring_edge(alpha):
+        """Target edge length on the ring at polar angle alpha: at its mean distance from the
+        axis, sqrt((offset + R cos)^2 + R^2 sin^2 / 2) (the ring's rho over its azimuth)."""
+        return sizing.at_radius(np.hypot(offset + radius * np.cos(alpha),
+                                         radius * np.sin(alpha) / np.sqrt(2.0)))
+
+    n_beta = max(12, int(round(2.0 * np.pi * radius / sizing.h)))
     beta_grid = 2.0 * np.pi * np.arange(n_beta + 1) / n_beta
     amax = reach(beta_grid[:-1])
     amax = np.append(amax, amax[0])
-    rings = max(2, int(np.ceil(radius * amax.max() / (edge_length * np.sqrt(3.0) / 2.0))))
+    # rings uniform in u = integral of R d(alpha) / h(alpha): spacing h sqrt(3)/2 where h is local
+    grid = np.linspace(0.0, amax.max(), CAP_SAMPLES)
+    du = radius * np.diff(grid) * 0.5 * (1.0 / ring_edge(grid[1:]) + 1.0 / ring_edge(grid[:-1]))
+    u = np.concatenate([[0.0], np.cumsum(du)])
+    rings = max(2, int(np.ceil(u[-1] / (np.sqrt(3.0) / 2.0))))
+    fracs = np.interp(np.linspace(0.0, u[-1], rings + 1), u, grid) / amax.max()
     verts = [point(0.0, 0.0)[()]]
     ids = [np.array([0])]
     angles = [np.array([0.0, 2.0 * np.pi])]
     for i in range(1, rings + 1):
-        frac = i / rings
+        frac = fracs[i]
         circumference = 2.0 * np.pi * radius * np.sin(min(frac * amax.max(), 0.5 * np.pi))
-        count = max(6, int(round(circumference / edge_length)))
+        count = max(6, int(round(circumference / ring_edge(frac * amax.max()))))
         beta = 2.0 * np.pi * (np.arange(count) + 0.5 * (i % 2)) / count
         if i == rings:
             alpha = reach(beta)

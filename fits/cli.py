@@ -78,8 +78,11 @@ def build_parser():
     p.add_argument("--method", default="auto",
                    choices=("auto", "closed_form", "vertical_shooting", "mesh"),
                    help="force a method (default auto)")
+    p.add_argument("--accuracy", type=float, metavar="A",
+                   help="relative energy error to reach, in (0, 0.1] (default 1e-3): the mesh "
+                   "refines until its own error estimate meets it")
     p.add_argument("--edge-length", type=float, metavar="H",
-                   help="mesh edge length [r] (mesh method; default chosen from the drop)")
+                   help="fixed mesh edge length [r] (overrides --accuracy)")
     p.add_argument("--max-time", type=float, metavar="S",
                    help="wall-time budget of a mesh solve [s] (default 600)")
     si = p.add_argument_group("SI units (--volume stays V/r^3; SI values are reported too)")
@@ -154,6 +157,8 @@ def _cmd_solve(args):
     scene = _scene_from_args(args)
     choice = clam3d.choose(scene)
     options = {}
+    if args.accuracy is not None:
+        options["accuracy"] = args.accuracy
     if args.edge_length is not None:
         options["edge_length"] = args.edge_length
     if args.max_time is not None:

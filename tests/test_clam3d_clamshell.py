@@ -9,14 +9,14 @@ import barrel
 import clam3d
 from clam3d.energy import Energy
 from clam3d.mesh import Mesh, contact_crossings
-from clam3d.meshsolve import centroid, projected_area
+from clam3d.measure import centroid, projected_area
 from clam3d.stability import STABLE_TOL, stability
 import clam3d.stability as stability_module
 
 
 @pytest.fixture(scope="module")
 def barrel_100_20():
-    return clam3d.solve_mesh(clam3d.Scene(100.0, 20.0))
+    return clam3d.solve_mesh(clam3d.Scene(100.0, 20.0), edge_length=0.25)  # the h the notes quote
 
 
 @pytest.fixture(scope="module")
@@ -39,9 +39,11 @@ def test_barrel_is_stable_and_its_metrics_match_the_exact_barrel(barrel_100_20):
     assert note and "translation x" in note[0]
     assert list(eq.symmetry_modes) == ["translation x"]
     assert 0.0 <= eq.symmetry_modes["translation x"] < 0.02 * eq.eigenvalues[0]
-    # the axisymmetric barrel: centre of mass on the axis, at the apex plane (to the mesh's
-    # asymmetry, far below h^2 = 0.06)
-    assert np.abs(eq.centroid).max() < 1e-3
+    # the axisymmetric barrel: centre of mass on the axis (to the mesh's asymmetry, far below
+    # h^2 = 0.06); along the axis it sits where the solve left it: translation is a zero mode,
+    # and the coarse first level (h ~ 0.42) lets it drift by ~0.01 from the start's apex plane
+    assert np.abs(eq.centroid[1:]).max() < 1e-3
+    assert abs(eq.centroid[0]) < 0.05
     # shadow on the x-z plane minus the fiber's: integral of 2 (r(x) - 1) dx of the exact
     # profile; the O(h^2) mesh error at h = 0.25 is ~2e-3 relative
     x, r = exact.profile(4000)
@@ -165,7 +167,7 @@ def test_validation_clamshell_converges_to_the_evolver_estimate():
     # the seed paper's validation clamshell (V_R 37.8, theta 30, Bo 0) stalled at a KKT residual
     # ~0.3 (an inverted fan at the start's pole; the flux volume not closed along the wall)
     scene = clam3d.Scene(37.8, 30.0, shape="clamshell")
-    coarse = clam3d.solve_mesh(scene, stability=False, max_time=60.0)  # default h = 0.25
+    coarse = clam3d.solve_mesh(scene, edge_length=0.25, stability=False, max_time=60.0)
     fine = clam3d.solve_mesh(scene, edge_length=0.125, stability=False, max_time=60.0)
     assert coarse.edge_length == 0.25
     for eq in (coarse, fine):

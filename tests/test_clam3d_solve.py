@@ -47,17 +47,23 @@ def test_solve_default_is_complete_and_accurate():
     exact = barrel.from_volume(100.0, 20.0)
     assert eq.converged and eq.residual <= DEFAULT_TOL
     assert eq.method == "mesh" and eq.reason and eq.morphology == "barrel"
-    assert eq.edge_length == 0.25 and eq.tol == 1e-9  # the documented defaults
-    # documented default accuracy: about 1e-3 relative energy at h = 0.25 (C h^2, C ~ 0.017)
-    assert abs(eq.energy / exact.energy - 1) < 2e-3
+    # the documented defaults: accuracy 1e-3 in the energy, KKT residual 1e-9
+    assert eq.estimates.requested == 1e-3 and eq.estimates.met and eq.tol == 1e-9
+    # the accuracy holds against the exact barrel, and the estimate is honest: within a factor
+    # 3 of the true error (the calibration's criterion, benchmarks/accuracy_mesh.py)
+    error = abs(eq.energy - exact.energy)
+    assert error <= 1e-3 * exact.energy
+    assert error / 3.0 <= eq.energy_error <= 3.0 * error
     assert eq.iterations == eq.gradient_steps + eq.newton_steps
     assert eq.wall_time > 0 and len(eq.newton_residuals) == eq.newton_steps
     for name in ("energy", "pressure", "volume", "area_lv", "area_sl", "length", "thickness",
-                 "residual"):
+                 "residual", "energy_error", "pressure_error", "length_error",
+                 "thickness_error"):
         assert math.isfinite(getattr(eq, name)), name
-    # areas and energy are consistent: E = A_LV - cos(theta) A_SL at Bo = 0
-    assert eq.energy == pytest.approx(eq.area_lv - math.cos(math.radians(20)) * eq.area_sl,
-                                      rel=1e-12)  # same sums, rounding only
+    # areas and energy of the finest mesh are consistent: E = A_LV - cos(theta) A_SL at Bo = 0
+    # (the reported energy may be the levels' extrapolation; the areas are the finest mesh's)
+    assert eq.levels[-1]["energy"] == pytest.approx(
+        eq.area_lv - math.cos(math.radians(20)) * eq.area_sl, rel=1e-12)  # rounding only
 
 
 def test_same_input_same_output():

@@ -228,4 +228,6 @@ def test_auto_returns_the_stable_state_of_lowest_energy(volume, theta, winner):
         # no inflection at theta = 60 deg, V_R = 37.8: below the roll-up volume 214.7, the
         # barrel is unstable (barrel.stability, m = 1)
         assert not barrel.from_volume(volume, theta).has_inflection
-        assert f"barrel: E = {barrel.from_volume(volume, theta).energy:.6g}, unstable" in eq.reason
+        exact = [c for c in eq.candidates if c["method"] == "closed_form"][0]
+        assert exact["energy"] == barrel.from_volume(volume, theta).energy
+        assert exact["stable"] is False and ", unstable" in eq.reason
