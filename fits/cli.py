@@ -1,7 +1,8 @@
 """The ``fiberdrop`` command line.
 
 Exit status: 0 on success, 2 on bad input or a scene the toolkit does not model (one line on
-stderr, no traceback), 3 when a solve did not converge.
+stderr, no traceback), 3 when a solve did not converge or a sweep left points failed or not
+stored, 130 when a sweep was interrupted (Ctrl-C; what finished is stored).
 """
 
 import argparse
@@ -20,6 +21,10 @@ from . import report
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_NOT_CONVERGED = 3
+EXIT_INTERRUPTED = 130
+
+#: Most values one --name a:b:step list may expand to (a typo guard, not a limit of sweeps).
+MAX_VALUES = 100_000
 
 
 class _Parser(argparse.ArgumentParser):
@@ -94,11 +99,165 @@ def build_parser():
     out.add_argument("--plot", metavar="PATH", help="write a figure (axial, side, 3D view)")
     p.set_defaults(func=_cmd_solve)
 
+    _add_sweep_parsers(sub)
+    p = sub.add_parser("report", help="HTML and Markdown report of a sweep store",
+                       description="Write report.html (self-contained, figures embedded) and "
+                       "its Markdown twin report.md (figures beside it) from a sweep store: the "
+                       "detachment table, the fitted correlation against the seed's and the "
+                       "force balance, residuals, morphology maps, provenance.")
+    p.add_argument("--store", required=True, metavar="PATH", help="the sweep store (SQLite)")
+    p.add_argument("--out", default="report", metavar="DIR", help="output folder (./report)")
+    p.add_argument("--level", type=float, default=0.95,
+                   help="confidence level of the intervals, in (0, 1) (default 0.95)")
+    p.set_defaults(func=_cmd_report)
+
     p = sub.add_parser("demo", help="the built-in demo: one scene of each kind; table, CSV, figure")
     p.add_argument("--out", default="fiberdrop-demo", metavar="DIR",
                    help="folder for demo.csv and demo.png (default ./fiberdrop-demo)")
     p.set_defaults(func=_cmd_demo)
     return parser
+
+
+def _values(text):
+    """A list of numbers from "1,2,5" and inclusive ranges "10:80:10" (mixed: "10:30:10,45")."""
+    out = []
+    for item in text.split(","):
+        parts = item.strip().split(":")
+        try:
+            nums = [float(p) for p in parts]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{item.strip()!r} is not a number or a:b:step")
+        if not all(math.isfinite(x) for x in nums):
+            raise argparse.ArgumentTypeError(f"{item.strip()!r}: values must be finite")
+        if len(nums) == 1:
+            out.append(nums[0])
+            continue
+        if len(nums) != 3:
+            raise argparse.ArgumentTypeError(f"{item.strip()!r}: a range is start:stop:step")
+        start, stop, step = nums
+        if not step > 0 or stop < start:
+            raise argparse.ArgumentTypeError(f"{item.strip()!r}: a range needs step > 0 and "
+                                             f"stop >= start")
+        count = math.floor((stop - start) / step + 1e-9) + 1  # stop included up to rounding
+        if count > MAX_VALUES:
+            raise argparse.ArgumentTypeError(f"{item.strip()!r} expands to {count} values, "
+                                             f"more than {MAX_VALUES}")
+        out.extend(float(f"{start + i * step:.12g}") for i in range(count))
+    return out
+
+
+def _add_sweep_parsers(sub):
+    p = sub.add_parser("sweep", help="run a task over a grid, stored and resumable",
+                       description="Run a task at every combination of the values given, "
+                       "storing each point in a SQLite file as it finishes. Rerunning the same "
+                       "command skips what is stored; failed points rerun with --retry-failed. "
+                       "Value lists: 1,2,5 or inclusive ranges start:stop:step (10:80:10).")
+    tasks = p.add_subparsers(dest="task", required=True, parser_class=_Parser)
+    common = _Parser(add_help=False)
+    common.add_argument("--store", required=True, metavar="PATH", help="the sweep store (SQLite)")
+    where = common.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="local worker processes (default: the CPUs available)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on a Dask cluster: its scheduler's address "
+                       "(needs pip install \"fiberdrop[cluster]\")")
+    common.add_argument("--retry-failed", action="store_true",
+                        help="rerun the points stored as failed")
+    common.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    t = tasks.add_parser("detach", parents=[common], help="detachment volume V_R,critical",
+                         description="clam3d.detachment_volume at each (contact angle, Bond).")
+    t.add_argument("--contact-angle", type=_values, required=True, metavar="DEG")
+    t.add_argument("--bond", type=_values, required=True, metavar="BO")
+    t.add_argument("--accuracy", type=float, default=1e-3, help="solver accuracy (1e-3)")
+    t.add_argument("--tolerance", type=float, default=0.01,
+                   help="relative uncertainty asked of each volume (0.01)")
+    t.add_argument("--max-time", type=float, metavar="S", help="wall-time budget per point [s]")
+    t.set_defaults(grid=("contact_angle", "bond"),
+                   fixed=("accuracy", "tolerance", "max_time"))
+
+    t = tasks.add_parser("barrel", parents=[common], help="Carroll's closed-form barrel, Bo = 0")
+    t.add_argument("--volume", type=_values, required=True, metavar="V_R")
+    t.add_argument("--contact-angle", type=_values, required=True, metavar="DEG")
+    t.set_defaults(grid=("volume", "contact_angle"), fixed=())
+
+    t = tasks.add_parser("solve", parents=[common], help="clam3d.solve on each scene")
+    t.add_argument("--volume", type=_values, required=True, metavar="V_R")
+    t.add_argument("--contact-angle", type=_values, required=True, metavar="DEG")
+    t.add_argument("--bond", type=_values, default=[0.0], metavar="BO")
+    t.add_argument("--shape", choices=("auto", "barrel", "clamshell"), default="barrel")
+    t.add_argument("--method", default="auto",
+                   choices=("auto", "closed_form", "vertical_shooting", "mesh"))
+    t.add_argument("--edge-length", type=float, metavar="H", help="mesh edge length [r]")
+    t.add_argument("--max-time", type=float, metavar="S", help="wall-time budget per point [s]")
+    t.set_defaults(grid=("volume", "contact_angle", "bond"),
+                   fixed=("shape", "method", "edge_length", "max_time"))
+
+    t = tasks.add_parser("sleep", parents=[common], help="machinery test: wait, no physics")
+    t.add_argument("--index", type=_values, required=True, metavar="I")
+    t.add_argument("--seconds", type=float, default=0.1, help="wait per point [s] (0.1)")
+    t.set_defaults(grid=("index",), fixed=("seconds",))
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _dask_client(address):
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ValueError("--scheduler needs dask distributed: pip install "
+                         "\"fiberdrop[cluster]\"") from None
+    try:
+        return Client(address, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ValueError(f"--scheduler: cannot reach {address!r} ({exc})") from None
+
+
+def _cmd_sweep(args):
+    from itertools import product
+
+    from .sweep import SweepInterrupted, sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    fixed = {name: getattr(args, name) for name in args.fixed}
+    points = [{**dict(zip(args.grid, combo)), **fixed}
+              for combo in product(*(getattr(args, name) for name in args.grid))]
+    client = _dask_client(args.scheduler) if args.scheduler else None
+    try:
+        summary = sweep(args.task, points, store=args.store, executor=client,
+                        workers=args.workers, progress=not args.no_progress,
+                        retry_failed=args.retry_failed)
+    except NotImplementedError as exc:
+        print(f"fiberdrop: not supported: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SweepInterrupted as exc:
+        _print_summary(exc.summary)
+        print("fiberdrop: interrupted; rerun the same command to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        if client is not None:
+            client.close()
+    _print_summary(summary)
+    return EXIT_OK if summary.ok == summary.requested else EXIT_NOT_CONVERGED
+
+
+def _print_summary(s):
+    print(f"{s.task}: {s.ok} ok, {s.failed} failed, {s.requested - s.ok - s.failed} not stored "
+          f"of {s.requested} points; this run stored {s.stored} ({s.skipped} were stored "
+          f"already) in {s.wall_time:.1f} s -> {s.store}")
+    if s.message:
+        print(f"note: {s.message}")
+
+
+def _cmd_report(args):
+    from .reporting import write_report
+
+    if not 0.0 < args.level < 1.0:
+        raise ValueError(f"--level must be in (0, 1), got {args.level}")
+    paths = write_report(args.store, args.out, level=args.level)
+    for path in paths:
+        print(f"wrote {path}")
+    return EXIT_OK
 
 
 def _scene_from_args(args):

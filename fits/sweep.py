@@ -300,8 +300,6 @@ def sweep(task, points, *, store, executor=None, workers=None, progress=True,
     """
     t0 = time.perf_counter()
     spec = get_task(task)
-    if spec.available is not None:
-        spec.available()
     wanted = {}
     for i, point in enumerate(points):
         try:
@@ -309,6 +307,8 @@ def sweep(task, points, *, store, executor=None, workers=None, progress=True,
         except ValueError as exc:
             raise ValueError(f"point {i}: {exc}") from None
         wanted.setdefault(point_key(spec.name, prepared, spec.unkeyed), prepared)
+    if spec.available is not None:
+        spec.available()
     path = os.fspath(store)
     with Store(path) as db:
         stored = db.statuses(spec.name)
