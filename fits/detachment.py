@@ -115,25 +115,34 @@ def detachment_table(contact_angles, bonds, *, store, workers=None, executor=Non
     return table
 
 
+def _plain_digits(x, digits):
+    """x to ``digits`` significant digits, written without an exponent when |x| >= 1."""
+    if abs(x) >= 10.0 ** (digits - 1):
+        return f"{x:.0f}"
+    return f"{x:.{digits}g}"
+
+
+def detachment_cell(volume, uncertainty, status, kind, digits=4):
+    """One table cell: "V_R +- uncertainty", or the failure's status (and its kind)."""
+    if status != "ok" or not np.isfinite(volume):
+        return status if not isinstance(kind, str) or kind == status else f"{status} ({kind})"
+    if np.isfinite(uncertainty):
+        return f"{_plain_digits(volume, digits)} ± {_plain_digits(uncertainty, 2)}"
+    return _plain_digits(volume, digits)
+
+
 def detachment_pivot(table, digits=4):
-    """theta x Bo table of "V_R +- uncertainty" strings (or the failure's status) for reading.
+    """theta x Bo table of :func:`detachment_cell` strings, for reading.
 
     Parameters
     ----------
     table : pandas.DataFrame
         From :func:`detachment_frame`.
     digits : int
-        Significant digits of V_R,critical.
+        Significant digits of V_R,critical (uncertainties get two).
     """
-    def cell(row):
-        if row["status"] != "ok" or not np.isfinite(row["volume"]):
-            return f"{row['status']}" + (f" ({row['kind']})" if isinstance(row["kind"], str)
-                                         else "")
-        if np.isfinite(row["uncertainty"]):
-            return f"{row['volume']:.{digits}g} ± {row['uncertainty']:.2g}"
-        return f"{row['volume']:.{digits}g}"
-
-    cells = table.assign(cell=table.apply(cell, axis=1))
+    cells = table.assign(cell=[detachment_cell(r.volume, r.uncertainty, r.status, r.kind, digits)
+                               for r in table.itertuples()])
     pivot = cells.pivot_table(index="contact_angle", columns="bond", values="cell",
                               aggfunc="first")
     pivot.index.name = "theta [deg]"
