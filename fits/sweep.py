@@ -385,7 +385,9 @@ def load(store, task=None):
     pandas.DataFrame
         Columns: task, the inputs, value, uncertainty, status, reason, the outputs, then
         wall_time [s], version, host, pid, started, finished, stored, attempts, run, key. An
-        input or output whose name is one of these gets the prefix "input." or "output.".
+        input whose name is one of these gets the prefix "input.", an output whose name is
+        one of these or an input's the prefix "output." (the "solve" task's output.method is
+        the method used, its input method the one asked for).
 
     Raises
     ------

@@ -330,3 +330,18 @@ def test_bad_cli_input_in_a_real_process_has_no_traceback(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip() == "fiberdrop: error: point 0: volume must be a number > 0, " \
         "got -1.0"
+
+
+def test_solve_task_through_the_sweep(tmp_path):
+    store = str(tmp_path / "runs.sqlite")
+    points = [{"volume": 37.8, "contact_angle": 30.0},
+              {"volume": 100.0, "contact_angle": 30.0, "tilt": 90.0, "bond": 0.01}]
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        s = sweep("solve", points, store=store, executor=pool, progress=False)
+    assert s.ok == 2
+    frame = load(store).set_index("output.method")  # "method" is also an input (the request)
+    exact = frame.loc["closed_form"]
+    assert exact["value"] == barrel.from_volume(37.8, 30.0).energy and exact["uncertainty"] == 0
+    slides = frame.loc["slides"]
+    assert slides["morphology"] == "none" and np.isnan(slides["value"])
+    assert "slides" in slides["reason"]
