@@ -5,7 +5,15 @@
     fits.detachment_table(thetas, bonds, store=...)   V_R,critical over a grid
 """
 
-from .detachment import detachment_table
 from .sweep import load, sweep
 
 __all__ = ["detachment_table", "load", "sweep"]
+
+
+def __getattr__(name):
+    # lazily, so that a sweep's worker processes start without pandas
+    if name == "detachment_table":
+        from .detachment import detachment_table
+
+        return detachment_table
+    raise AttributeError(f"module 'fits' has no attribute {name!r}")

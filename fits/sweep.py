@@ -32,7 +32,6 @@ import traceback
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from .provenance import machine, package_version
 from .store import Store, now, point_key
@@ -394,6 +393,8 @@ def load(store, task=None):
     ValueError
         When ``store`` is missing or not a sweep store.
     """
+    import pandas as pd
+
     with Store(store, create=False) as db:
         rows = db.points(task)
     records = []
@@ -413,6 +414,8 @@ def load(store, task=None):
 
 def load_runs(store):
     """The sweeps recorded in ``store`` as a DataFrame, provenance fields as columns."""
+    import pandas as pd
+
     with Store(store, create=False) as db:
         runs = db.runs()
     return pd.DataFrame([{**{k: v for k, v in r.items() if k != "provenance"},

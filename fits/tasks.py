@@ -36,8 +36,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
-import barrel
-
 
 @dataclass(frozen=True)
 class Task:
@@ -124,6 +122,8 @@ def barrel_point(point):
     Value: the energy [gamma r^2]; uncertainty None (the closed form is exact to ~1e-13,
     README). Outputs: apex radius n, wetted length, pressure, thickness, has_inflection.
     """
+    import barrel
+
     b = barrel.from_volume(point["volume"], point["contact_angle"])
     return {"status": "ok", "value": float(b.energy), "uncertainty": None,
             "reason": "Carroll's closed form", "n": float(b.n), "length": float(b.length),

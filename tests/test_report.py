@@ -32,9 +32,9 @@ class Page(HTMLParser):
 
     def __init__(self):
         super().__init__()
-        self.tables, self.images, self.headings = {}, [], []
+        self.tables, self.images, self.headings, self.paragraphs = {}, [], [], []
         self._table = self._row = self._cell = None
-        self._in_heading = False
+        self._in_heading = self._in_p = False
 
     def handle_starttag(self, tag, attrs):
         attrs = dict(attrs)
@@ -49,6 +49,9 @@ class Page(HTMLParser):
         elif tag == "h2":
             self._in_heading = True
             self.headings.append("")
+        elif tag == "p":
+            self._in_p = True
+            self.paragraphs.append("")
 
     def handle_endtag(self, tag):
         if tag in ("td", "th") and self._cell is not None:
@@ -61,12 +64,16 @@ class Page(HTMLParser):
             self._table = None
         elif tag == "h2":
             self._in_heading = False
+        elif tag == "p":
+            self._in_p = False
 
     def handle_data(self, data):
         if self._cell is not None:
             self._cell.append(data)
         if self._in_heading:
             self.headings[-1] += data
+        if self._in_p:
+            self.paragraphs[-1] += data
 
 
 def png_size(data):
@@ -186,18 +193,18 @@ def test_numbers_in_the_report_equal_the_stores(store, report):
 def test_the_fake_data_lead_to_the_seed_verdicts(report):
     # the fake is the seed's law with 1 % noise: its exponents should lie inside our intervals
     _, _, page = report
-    html = (report[0] / "report.html").read_text()
-    assert "the seed&#x27;s exponent of cos theta, 0.442, lies inside" in html.lower() or \
-        "the seed's exponent of cos theta, 0.442, lies inside" in html.lower()
-    assert "The data reject the force balance" in html
+    seed = next(p for p in page.paragraphs if p.startswith("Against the seed: "))
+    assert "The seed's exponent of cos theta, 0.442, lies inside" in seed
+    assert "the seed's Bo exponent, -1.129, lies inside" in seed
+    balance = next(p for p in page.paragraphs if p.startswith("Force balance: "))
+    assert "The data reject the force balance's Bo^-1" in balance
 
 
 def test_provenance_names_the_runs_and_settings(report):
     _, _, page = report
     runs = page.tables["runs"]
     assert len(runs) == 2 and runs[1][1] == "detach" and runs[1][6] == "40"
-    html = (report[0] / "report.html").read_text()
-    assert "accuracy, tolerance: points): 0.001, 0.01: 40" in html
+    assert any("(accuracy, tolerance: points): 0.001, 0.01: 40." in p for p in page.paragraphs)
 
 
 def test_report_cli_and_its_bad_input(store, tmp_path, capsys):

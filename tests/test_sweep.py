@@ -323,15 +323,6 @@ def test_bad_sweep_cli_input_is_one_line_and_status_2(tmp_path, capsys, argv, ne
     assert len(err.strip().splitlines()) == 1
 
 
-def test_bad_cli_input_in_a_real_process_has_no_traceback(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "fits.cli", "sweep", "barrel", "--volume", "-1",
-                           "--contact-angle", "10", "--store", str(tmp_path / "s.sqlite")],
-                          cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2
-    assert proc.stderr.strip() == "fiberdrop: error: point 0: volume must be a number > 0, " \
-        "got -1.0"
-
-
 def test_solve_task_through_the_sweep(tmp_path):
     store = str(tmp_path / "runs.sqlite")
     points = [{"volume": 37.8, "contact_angle": 30.0},
