@@ -12,11 +12,6 @@ import sys
 import time
 
 import numpy as np
-import pandas as pd
-
-import barrel
-
-from . import report
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -310,6 +305,8 @@ class _Progress:
 def _cmd_solve(args):
     import clam3d
 
+    from . import report
+
     scene = _scene_from_args(args)
     choice = clam3d.choose(scene)
     options = {}
@@ -377,6 +374,13 @@ def _cmd_demo(args):
 
 
 def _cmd_barrel(args):
+    # imported here so that `fiberdrop sweep` and its worker processes start light
+    import pandas as pd
+
+    import barrel
+
+    from . import report
+
     theta = np.asarray(args.contact_angle, dtype=float)
     if args.apex is not None:
         grid_n, grid_t = np.meshgrid(np.asarray(args.apex, dtype=float), theta, indexing="ij")

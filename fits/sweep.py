@@ -210,21 +210,25 @@ def _cpus():
         return os.cpu_count() or 1
 
 
-def _executor(executor, workers, todo):
+def _check_where(executor, workers):
+    """Raise ValueError for an executor/workers request the sweep cannot follow."""
     if executor is not None and workers is not None:
         raise ValueError("give workers or executor, not both")
+    if executor is not None and not _is_dask_client(executor) and \
+            not isinstance(executor, concurrent.futures.Executor):
+        raise ValueError(f"executor must be a concurrent.futures.Executor or a dask "
+                         f"distributed Client, got {type(executor).__name__}")
+    if workers is not None and (isinstance(workers, bool) or
+                                not isinstance(workers, (int, np.integer)) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+
+
+def _executor(executor, workers, todo):
     if executor is not None:
         if _is_dask_client(executor):
             return _Dask(executor)
-        if not isinstance(executor, concurrent.futures.Executor):
-            raise ValueError(f"executor must be a concurrent.futures.Executor or a dask "
-                             f"distributed Client, got {type(executor).__name__}")
         return _Local(executor, False, getattr(executor, "_max_workers", None))
-    if workers is None:
-        workers = _cpus()
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    workers = int(min(workers, max(todo, 1)))
+    workers = int(min(_cpus() if workers is None else workers, todo))
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     pool = concurrent.futures.ProcessPoolExecutor(
         max_workers=workers, mp_context=multiprocessing.get_context(method),
@@ -299,6 +303,7 @@ def sweep(task, points, *, store, executor=None, workers=None, progress=True,
     """
     t0 = time.perf_counter()
     spec = get_task(task)
+    _check_where(executor, workers)
     wanted = {}
     for i, point in enumerate(points):
         try:

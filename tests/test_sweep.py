@@ -284,6 +284,9 @@ def test_bad_sweep_input(tmp_path):
     for args, kwargs, needle in cases:
         with pytest.raises((ValueError, NotImplementedError), match=needle):
             sweep(*args, store=store, progress=False, **kwargs)
+    sweep("barrel", GRID[:1], store=store, workers=1, progress=False)
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        sweep("barrel", GRID[:1], store=store, workers=0)  # even with nothing left to run
     with pytest.raises(ValueError, match="store: no such file"):
         load(str(tmp_path / "missing.sqlite"))
     (tmp_path / "junk.sqlite").write_text("not a database, just text " * 100)
@@ -336,3 +339,16 @@ def test_solve_task_through_the_sweep(tmp_path):
     slides = frame.loc["slides"]
     assert slides["morphology"] == "none" and np.isnan(slides["value"])
     assert "slides" in slides["reason"]
+
+
+def die(point):
+    """A test task that takes its worker process down with it."""
+    os._exit(1)
+
+
+def test_a_dead_worker_loses_its_points_but_stores_nothing_false(tmp_path):
+    store = str(tmp_path / "runs.sqlite")
+    s = sweep(die, [{"i": 1}, {"i": 2}], store=store, workers=1, progress=False)
+    assert (s.stored, s.lost, s.ok, s.failed) == (0, 2, 0, 0)
+    assert "executor failed" in s.message and "BrokenProcessPool" in s.message
+    assert rows(store) == {}  # nothing is marked failed for what the task did not say
