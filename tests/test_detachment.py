@@ -86,3 +86,24 @@ def test_without_detachment_volume_it_says_so(tmp_path, monkeypatch):
     monkeypatch.delattr(clam3d, "detachment_volume", raising=False)
     with pytest.raises(NotImplementedError, match="needs clam3d.detachment_volume"):
         detachment_table([30.0], [0.01], store=str(tmp_path / "s.sqlite"), progress=False)
+
+
+def test_the_detach_wrapper_keeps_a_summary_of_the_last_equilibrium(monkeypatch):
+    import json
+
+    from fits.sweep import run_point
+    from fits.tasks import TASKS, detach_point
+
+    last = clam3d.solve(clam3d.Scene(37.8, 30.0))
+
+    def limit(contact_angle, bond, **options):
+        assert options == {"tolerance": 0.01, "accuracy": 1e-3}  # no max_time when not given
+        return fake_detach.Limit(100.0, 0.5, "fold", True, "a fold", 7, 1.5, last)
+
+    monkeypatch.setattr(clam3d, "detachment_volume", limit, raising=False)
+    row = run_point(detach_point, TASKS["detach"].prepare({"contact_angle": 30.0, "bond": 0.01}))
+    assert row["status"] == "ok" and row["value"] == 100.0 and row["uncertainty"] == 0.5
+    assert row["outputs"]["last"]["energy"] == last.energy
+    assert row["outputs"]["last"]["morphology"] == "barrel"
+    assert row["outputs"]["kind"] == "fold" and row["outputs"]["solves"] == 7
+    json.dumps(row["outputs"])  # storable
