@@ -202,8 +202,8 @@ def _detach_available():
 def detach_point(point):
     """:func:`clam3d.detachment_volume` at ``contact_angle`` [deg] and ``bond`` [-].
 
-    Value: V_R,critical [-] and its uncertainty [-]. Status "ok" for a converged limit,
-    "failed" for the kind "failed", else "not converged". Outputs: the limit's ``kind``
+    Value: V_R,critical [-] and its uncertainty [-]. Status "failed" for the kind "failed",
+    else "ok" for a converged limit and "not converged" for one that is not. Outputs: the limit's ``kind``
     ("fold", "topological change", "lost stability", ...), ``converged``, ``solves``,
     ``solver_wall_time`` [s] and a summary of the last equilibrium (``last``).
     """
@@ -213,10 +213,10 @@ def detach_point(point):
     if point["max_time"] is not None:
         options["max_time"] = point["max_time"]
     limit = clam3d.detachment_volume(point["contact_angle"], point["bond"], **options)
-    if limit.converged:
-        status = "ok"
+    if limit.kind == "failed":
+        status = "failed"
     else:
-        status = "failed" if limit.kind == "failed" else "not converged"
+        status = "ok" if limit.converged else "not converged"
     last = None
     if limit.last is not None:
         last = {name: getattr(limit.last, name) for name in
