@@ -43,6 +43,9 @@ RICHARDSON_DIVISOR = 10.0
 #: V_R 10..3000 (barrels) and on the validation and pendant clamshells
 #: (benchmarks/accuracy_mesh.py --calibrate).
 MODEL_CONSTANT = {"barrel": 0.16, "clamshell": 0.35}
+#: The accuracy counts as met when MARGIN times the estimate is within it: on the calibration
+#: barrels the finest-level estimate ran 1 to 3 % below the true error (an h^4 remainder).
+MARGIN = 1.05
 #: A two-level energy difference within this factor of the model's prediction counts as
 #: asymptotic; outside it the two-level estimate is the conservative bound.
 MODEL_BAND = 4.0
@@ -177,7 +180,7 @@ def estimate_levels(scene, levels, requested=None, extrapolate=True):
     met = None
     if requested is not None:
         met = bool(math.isfinite(energy.error)
-                   and energy.error <= requested * abs(energy.value))
+                   and MARGIN * energy.error <= requested * abs(energy.value))
     return values, Estimates(
         energy_error=errors["energy"], pressure_error=errors["pressure"],
         length_error=errors["length"], thickness_error=errors["thickness"],

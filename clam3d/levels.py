@@ -67,12 +67,16 @@ class Plan:
         Converge the first level on a uniform mesh, then carry it over to the graded sizing
         (a clamshell's start is a sphere cap far from its answer; graded, the fine rows near
         the fiber would have to travel as far as the coarse ones).
+    upkeep_rounds : int or None
+        Newton-then-upkeep rounds on the first level (None: FIRST_LEVEL_UPKEEP_ROUNDS; 0 for
+        a warm start that is already a healthy mesh near its answer).
     """
 
     first: Sizing
     final: float = None
     accuracy: float = None
     adapt: bool = False
+    upkeep_rounds: int = None
 
     @property
     def grade(self):
@@ -216,7 +220,8 @@ def run(mesh, plan_, scene, energy, tol, *, max_gradient_steps, max_newton_steps
                           max_newton_steps=max(0, max_newton_steps
                                                - sum(r.newton_steps for r in results)),
                           max_time=max(0.0, deadline - time.perf_counter()),
-                          upkeep_rounds=FIRST_LEVEL_UPKEEP_ROUNDS if first else 0,
+                          upkeep_rounds=(FIRST_LEVEL_UPKEEP_ROUNDS if plan_.upkeep_rounds is None
+                                         else plan_.upkeep_rounds) if first else 0,
                           callback=callback)
         results.append(result)
         mesh = result.mesh

@@ -71,7 +71,7 @@ def gravity_side(scene, side=None):
 
 def solve_mesh(scene, edge_length=None, tol=None, *, accuracy=None, grade=None, initial=None,
                refinements=None, max_gradient_steps=10, max_newton_steps=100, max_time=600.0,
-               callback=None, side=None, contact_angles=None, stability=True):
+               callback=None, side=None, contact_angles=None, stability=True, upkeep=None):
     """Equilibrium shape of a drop on a fiber by 3D surface-energy minimisation.
 
     Parameters
@@ -119,6 +119,10 @@ def solve_mesh(scene, edge_length=None, tol=None, *, accuracy=None, grade=None, 
     stability : bool
         Compute the lowest eigenvalues of the volume-preserving normal-motion Hessian
         (clam3d.stability) on the finest level and fill ``eigenvalues`` and ``stable``.
+    upkeep : int, optional
+        Newton-then-upkeep rounds on the first level (default
+        clam3d.levels.FIRST_LEVEL_UPKEEP_ROUNDS); 0 for a warm start (a branch's corrector),
+        whose mesh is healthy and near its answer: upkeep would only perturb it.
 
     Returns
     -------
@@ -154,7 +158,8 @@ def solve_mesh(scene, edge_length=None, tol=None, *, accuracy=None, grade=None, 
         raise ValueError(f"tol must be a positive residual, got {tol}")
     angles, wetting = _wetting(scene, contact_angles)
     energy = Energy(wetting=wetting, bond=scene.bond, gravity=scene.gravity)
-    plan = lv.plan(scene, edge_length, accuracy, refinements, grade, initial)
+    plan = replace(lv.plan(scene, edge_length, accuracy, refinements, grade, initial),
+                   upkeep_rounds=upkeep)
     deadline = start + max_time
 
     attempts = []
@@ -251,12 +256,12 @@ def _equilibrium(scene, energy, attempts, angles, plan, tol, stability, start):
         events=events, contact_angles=angles, residual=result.residual,
         iterations=totals.gradient_steps + totals.newton_steps,
         wall_time=time.perf_counter() - start, method="mesh", reason=reason,
-        estimates=estimates, stability=record,
+        estimates=estimates, stability=record, scene=scene,
         solver=SolverRecord(gradient_steps=totals.gradient_steps,
                             newton_steps=totals.newton_steps,
                             newton_residuals=totals.newton_residuals,
                             edge_length=best.sizing.h, grade=best.sizing.grade, tol=tol,
-                            levels=levels))
+                            levels=levels, sizing=best.sizing))
 
 
 def _model_estimates(scene, values, sizing, requested):

@@ -413,9 +413,12 @@ def reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3):
 
 
 def _residual(mesh, energy, volume, pressure, dirs, conormal, areas):
+    """KKT residual (module docstring); volume None: pressure control, no volume term."""
     g, b, grad3 = reduced_gradient(mesh, energy, pressure, dirs, conormal)
     terms = closed_terms(mesh, energy)
-    res = max(np.abs(g / areas).max(), abs(terms["volume"] - volume) / terms["area_lv"])
+    res = np.abs(g / areas).max()
+    if volume is not None:
+        res = max(res, abs(terms["volume"] - volume) / terms["area_lv"])
     return res, g, b, grad3, terms
 
 
@@ -499,17 +502,20 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
             lu = splu(h)
         except RuntimeError:
             return res, "singular Hessian"
-        y = lu.solve(b)
         z = lu.solve(-g)
-        dv = volume - terms["volume"]
-        # H dt - b dp = -g, b.dt = dv  ->  dt = z + dp y, dp = (dv - b.z) / (b.y)
-        dp = (dv - b @ z) / (b @ y)
-        dt = z + dp * y
+        if volume is None:  # pressure control: H dt = -g
+            dp, dt = 0.0, z
+        else:
+            y = lu.solve(b)
+            dv = volume - terms["volume"]
+            # H dt - b dp = -g, b.dt = dv  ->  dt = z + dp y, dp = (dv - b.z) / (b.y)
+            dp = (dv - b @ z) / (b @ y)
+            dt = z + dp * y
         if not np.all(np.isfinite(dt)):
             return res, "non-finite Newton step"
         scale = _step_scale(dt, as_sizing(edge_length), state.mesh)
         weight = abs(state.pressure) + 1.0
-        merit = _merit(terms, volume, weight)
+        merit = None if volume is None else _merit(terms, volume, weight)
         accepted = False
         for _ in range(MAX_HALVINGS):
             trial = displace(state.mesh, dirs, conormal, scale * dt)
@@ -517,8 +523,10 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
                 p_new = state.pressure + scale * dp
                 r_new, g_new, b_new, g3_new, t_new = _residual(trial, energy, volume, p_new,
                                                                dirs, conormal, areas)
-                if np.isfinite(r_new) and (r_new < res
-                                           or _merit(t_new, volume, weight) < merit):
+                # under pressure control the state sought is a saddle of E - p V, which
+                # no merit function descends to: the residual alone decides
+                if np.isfinite(r_new) and (r_new < res or (
+                        volume is not None and _merit(t_new, volume, weight) < merit)):
                     accepted = True
                     break
             scale *= 0.5
@@ -534,16 +542,22 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
 
 
 def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=10,
-             max_newton_steps=100, max_time=600.0, upkeep_rounds=UPKEEP_ROUNDS, callback=None):
-    """Minimise E at fixed volume from a starting mesh.
+             max_newton_steps=100, max_time=600.0, upkeep_rounds=UPKEEP_ROUNDS, callback=None,
+             pressure=None):
+    """Minimise E at fixed volume from a starting mesh (or, with ``volume=None``, find a
+    stationary point of E - p V at a fixed pressure).
 
     Parameters
     ----------
     mesh : Mesh
         Starting surface (need not be an equilibrium).
     energy : clam3d.energy.Energy
-    volume : float
-        Target volume V0 [r^3].
+    volume : float or None
+        Target volume V0 [r^3]; None: pressure control at ``pressure`` (the volume follows;
+        used to continue a branch round a fold in the volume, clam3d.branch). Under pressure
+        control there are no gradient steps and the start must be close (a warm start).
+    pressure : float, optional
+        The fixed Laplace pressure [gamma / r] of pressure control.
     edge_length : float or clam3d.mesh.Sizing
         Target edge length h of the mesh upkeep [r], uniform or graded.
     tol : float
@@ -565,8 +579,13 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
     start = time.perf_counter()
     deadline = start + max_time
     state = _State(mesh=mesh, pressure=0.0, callback=callback)
+    if volume is None:
+        if pressure is None:
+            raise ValueError("pressure control (volume=None) needs a pressure")
+        state.pressure = float(pressure)
+        max_gradient_steps = 0
     _gradient_phase(state, energy, volume, edge_length, max_gradient_steps, switch_tol=1e-2)
-    if state.gradient_steps == 0:
+    if state.gradient_steps == 0 and volume is not None:
         dirs, conormal, areas = frame(state.mesh)
         state.pressure = _best_pressure(state.mesh, energy, dirs, conormal, areas)
     upkeep_left, stalls_left, reframes_left = upkeep_rounds, MAX_STALLS, MAX_REFRAMES

@@ -63,7 +63,8 @@ class Estimates:
     requested : float or None
         Relative energy accuracy asked for [-].
     met : bool or None
-        energy_error <= requested * |energy| (None when nothing was requested).
+        Whether the estimate meets the request (clam3d.accuracy.MARGIN: with a 5 % margin);
+        None when nothing was requested.
     method : str
         How the estimates were made, in words.
     """
@@ -122,6 +123,8 @@ class SolverRecord:
         KKT residual the final level was converged to [gamma / r].
     levels : tuple of dict
         Per-resolution results of nested iteration, coarsest first.
+    sizing : clam3d.mesh.Sizing or None
+        The finest level's target edge lengths (to continue at the same resolution).
     """
 
     gradient_steps: int = 0
@@ -131,6 +134,7 @@ class SolverRecord:
     grade: float = 0.0
     tol: float = None
     levels: tuple = ()
+    sizing: object = None
 
 
 @dataclass(frozen=True)

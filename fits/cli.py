@@ -109,6 +109,10 @@ def build_parser():
                    help="confidence level of the intervals, in (0, 1) (default 0.95)")
     p.set_defaults(func=_cmd_report)
 
+    from . import cli_limits
+
+    cli_limits.add_commands(sub)
+
     p = sub.add_parser("demo", help="the built-in demo: one scene of each kind; table, CSV, figure")
     p.add_argument("--out", default="fiberdrop-demo", metavar="DIR",
                    help="folder for demo.csv and demo.png (default ./fiberdrop-demo)")

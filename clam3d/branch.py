@@ -1,0 +1,510 @@
+"""Following a branch of equilibria in one parameter: volume, contact angle or Bond number.
+
+``follow(scene, parameter, to)`` solves the scene, then steps the parameter towards ``to``.
+Each state starts from the last converged mesh moved along the branch's tangent (the
+linearised equilibrium equations, :func:`tangent`), is converged at the branch's working
+resolution, and gets its lowest eigenvalues. Steps grow when a state converges easily and
+halve when it does not. Every state is checked: same morphology and contact loops as the
+start, no topological event (a barrel's surface reaching the fiber, a clamshell's contact
+line closing round it), the sign of the lowest eigenvalue. The branch ends (DESIGN.md
+section 4) by
+
+- "reached": the parameter got to ``to``;
+- "lost stability": the lowest eigenvalue crossed zero between two converged states;
+- "fold": no equilibrium beyond the last state (the corrector fails however small the step,
+  and the lowest eigenvalue falls towards zero);
+- "topological change": the shape turned into another between two states;
+- "failed": a numerical failure, said as such.
+
+clam3d.limit locates the end to a tolerance; this module only brackets it.
+"""
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.sparse.linalg import splu
+
+from .energy import Energy
+from .mesh import Mesh
+from .meshsolve import solve_mesh
+from .newton import displace, frame, reduced_gradient, reduced_hessian
+from .scene import Scene
+from .stability import stability_frame
+
+PARAMETERS = ("volume", "contact_angle", "bond")
+ENDS = ("reached", "lost stability", "fold", "topological change", "failed")
+
+#: Default first step, as a fraction of the parameter's value (volume, bond) or in degrees.
+FIRST_STEP = {"volume": 0.1, "contact_angle": 2.0, "bond": 0.2}
+#: Volume and Bond number are stepped in proportion to their value: relative steps.
+RELATIVE = {"volume": True, "contact_angle": False, "bond": True}
+#: Step control: grow after an easy state (at most EASY_STEPS Newton steps), halve after a
+#: failure, stop below MIN_STEP_FRACTION of the first step.
+GROW = 1.5
+EASY_STEPS = 6
+MIN_STEP_FRACTION = 1.0 / 64.0
+#: The predictor moves no vertex by more than this many local edge lengths; a longer tangent
+#: step is shortened (near a fold the tangent grows without bound). Farther, a free vertex next
+#: to the contact line can land inside the fiber (measured: 0.56 h gave a residual of 1e3).
+PREDICTOR_CAP = 0.25
+PREDICTOR_HALVINGS = 10
+#: An eigenvalue below -STABILITY_TOL [gamma / r^2] counts as negative (clam3d.stability).
+STABILITY_TOL = 1e-3
+#: Wall-time budget of one corrector solve [s].
+STATE_TIME = 120.0
+#: KKT residual of the states [gamma / r]: energies move by O(residual^2), eigenvalues by
+#: O(residual), both far below their discretisation errors at 1e-8.
+STATE_TOL = 1e-8
+#: Mesh upkeep on every UPKEEP_EVERY-th state (and on a retry after a failed corrector):
+#: warm starts converge in a few Newton steps on the mesh they come with, and upkeep on
+#: every state would double that.
+UPKEEP_EVERY = 4
+#: |component| of the (unit) gravity direction along the fiber below which it counts as zero.
+AXIS_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Branch:
+    """A branch of equilibria followed in one parameter.
+
+    Attributes
+    ----------
+    scene : clam3d.Scene
+        The start.
+    parameter : str
+        "volume" [r^3], "contact_angle" [deg] or "bond" [-].
+    values : tuple of float
+        The parameter at each state.
+    states : tuple of clam3d.Equilibrium
+        The converged states, in order (their meshes dropped unless keep_meshes).
+    end : str
+        How the branch ended (ENDS).
+    reason : str
+        The end in words.
+    bracket : (float, float) or None
+        (last parameter value on the branch, first value past its end) for every end but
+        "reached"; the end lies between them.
+    sizing : clam3d.mesh.Sizing
+        The working resolution.
+    solves : int
+        Corrector solves, failed ones included.
+    wall_time : float [s]
+    last_mesh : clam3d.mesh.Mesh or None
+        The last converged state's mesh (always kept: the start of further work on the end).
+    failed_state : clam3d.Equilibrium or None
+        The first state past the end when it was a solve that converged to something else
+        (a topological change, a sign change of the lowest eigenvalue).
+    """
+
+    scene: Scene
+    parameter: str
+    values: tuple
+    states: tuple
+    end: str
+    reason: str
+    bracket: tuple = None
+    sizing: object = None
+    solves: int = 0
+    wall_time: float = 0.0
+    last_mesh: Mesh = field(default=None, repr=False)
+    failed_state: object = field(default=None, repr=False)
+
+    def to_frame(self):
+        """One row per state: parameter, energy and its error, pressure, wetted length,
+        thickness, lowest eigenvalue, morphology, stable, converged (pandas.DataFrame)."""
+        import pandas as pd
+
+        unit = {"volume": "r^3", "contact_angle": "deg", "bond": "-"}[self.parameter]
+        rows = []
+        for value, eq in zip(self.values, self.states):
+            rows.append({
+                f"{self.parameter} [{unit}]": value,
+                "energy [gamma r^2]": eq.energy, "energy_error [gamma r^2]": eq.energy_error,
+                "pressure [gamma/r]": eq.pressure, "length [r]": eq.length,
+                "thickness [r]": eq.thickness,
+                "lowest eigenvalue [gamma/r^2]": eq.eigenvalues[0] if eq.eigenvalues else
+                math.nan,
+                "morphology": eq.morphology, "stable": eq.stable, "converged": eq.converged,
+            })
+        frame = pd.DataFrame(rows)
+        frame.attrs.update(end=self.end, reason=self.reason, bracket=self.bracket)
+        return frame
+
+
+def check_parameter(scene, parameter):
+    """ValueError unless ``parameter`` is one the scene can vary along a branch."""
+    if parameter not in PARAMETERS:
+        raise ValueError(f"parameter must be one of {PARAMETERS}, got {parameter!r}")
+    if scene.shape not in ("barrel", "clamshell"):
+        raise ValueError("follow a branch of one shape: scene.shape must be 'barrel' or "
+                         f"'clamshell', got {scene.shape!r}")
+    if abs(scene.gravity[0]) > AXIS_TOL and (scene.bond > 0.0 or parameter == "bond"):
+        raise ValueError("gravity has a component along the fiber: with a single contact "
+                         "angle the drop slides, there is no branch to follow (branches are "
+                         "followed on horizontal fibers)")
+    if scene.has_hysteresis:
+        raise ValueError("branches are followed with a single contact angle; the scene has "
+                         "advancing and receding angles")
+
+
+def value_of(scene, parameter):
+    return float(getattr(scene, parameter))
+
+
+def with_value(scene, parameter, value):
+    """The scene with the parameter set (ValueError naming it when out of range)."""
+    return replace(scene, **{parameter: float(value)})
+
+
+def tangent(mesh, energy, pressure, parameter, contact_angle):
+    """The branch's tangent at a converged state: (dt, dp) per unit of the parameter.
+
+    Linearising g(t, p; lambda) = 0 and V(t) = V0(lambda) at the state (t = 0):
+
+        H dt - b dp = -dg/dlambda,   b . dt = dV0/dlambda,
+
+    with H, b, g the minimiser's reduced Hessian, volume gradient and gradient in its frame
+    (clam3d.newton; at a discrete equilibrium g vanishes in that frame, so the predictor is
+    second order), held orthogonal to the symmetry modes. The displacement is returned in
+    the stability frame (clam3d.stability.stability_frame), which moves every vertex by the
+    same normal displacement but carries the free ones tangentially with the sliding
+    contact line. The gradient is linear in cos(theta) and in Bo, so dg/dlambda is exact
+    from two gradient evaluations: g(w = 1) - g(w = 0) times -sin(theta) [per radian] for the
+    contact angle, g(Bo = 1) - g(Bo = 0) for the Bond number; the volume moves only V0.
+
+    Returns
+    -------
+    dt : (n,) float64
+        Displacement of each vertex along its stability-frame direction per unit parameter
+        (per degree for the contact angle).
+    dp : float
+        Pressure change per unit parameter [gamma / r].
+    frame : tuple
+        (dirs, conormal) to apply dt with clam3d.newton.displace.
+    """
+    dirs, conormal, areas = frame(mesh)
+    g, b, grad3 = reduced_gradient(mesh, energy, pressure, dirs, conormal)
+    lu = splu(reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3))
+    dv = 0.0
+    if parameter == "volume":
+        dg = np.zeros_like(g)
+        dv = 1.0
+    elif parameter == "contact_angle":
+        one = replace(energy, wetting=1.0)
+        zero = replace(energy, wetting=0.0)
+        dw = reduced_gradient(mesh, one, pressure, dirs, conormal)[0] - \
+            reduced_gradient(mesh, zero, pressure, dirs, conormal)[0]
+        dg = dw * (-math.sin(math.radians(contact_angle))) * (math.pi / 180.0)
+    else:
+        one = replace(energy, bond=1.0)
+        zero = replace(energy, bond=0.0)
+        dg = reduced_gradient(mesh, one, pressure, dirs, conormal)[0] - \
+            reduced_gradient(mesh, zero, pressure, dirs, conormal)[0]
+    # The symmetries (translation along the fiber; rotation about it at Bo = 0) make H nearly
+    # singular along their images; a tangent with a component there is a large normal motion
+    # that is no rigid motion at all, so the tangent is held orthogonal to them.
+    sym = _symmetry_images(mesh, dirs, areas, energy)
+    z = lu.solve(-dg)
+    y = lu.solve(b)
+    w = np.column_stack([lu.solve(c) for c in sym.T]) if sym.shape[1] else np.zeros((len(g), 0))
+    # unknowns (dp, mu): b.(z + y dp - w mu) = dv, S^T (z + y dp - w mu) = 0
+    k = sym.shape[1]
+    a = np.empty((1 + k, 1 + k))
+    rhs = np.empty(1 + k)
+    rows = np.column_stack([b, sym])
+    a[:, 0] = rows.T @ y
+    a[:, 1:] = -(rows.T @ w)
+    rhs[0] = dv - b @ z
+    rhs[1:] = -(sym.T @ z)
+    sol = np.linalg.solve(a, rhs)
+    dp, mu = sol[0], sol[1:]
+    dt = z + y * dp - w @ mu
+    # Applied in the stability frame, which carries the free vertices tangentially with the
+    # sliding contact line: the same normal displacement (a contact vertex's path motion t is
+    # t lift of normal displacement there), but a shrinking drop's first row of triangles
+    # moves with its contact line instead of being squashed against it (the minimiser's
+    # normal-only motion squashed it within 3 steps of 5 % in volume).
+    sdirs, sconormal, _, lift, _ = stability_frame(mesh)
+    return dt * lift, float(dp), (sdirs, sconormal)
+
+
+def _symmetry_images(mesh, dirs, areas, energy):
+    """Area-weighted images (n, k) of the rigid motions that are symmetries of the scene in the
+    minimiser's frame: translation along x always (gravity across the fiber keeps it), and
+    rotation about x when Bo = 0, each dropped where it barely moves the surface normally."""
+    v = mesh.vertices
+    motions = [np.tile([1.0, 0.0, 0.0], (len(v), 1))]
+    if energy.bond == 0.0:
+        motions.append(np.column_stack([np.zeros(len(v)), -v[:, 2], v[:, 1]]))
+    cols = []
+    for u in motions:
+        s = np.einsum("ij,ij->i", dirs, u)
+        if np.sqrt(s @ (areas * s) / areas.sum()) > 0.02:
+            cols.append(areas * s)
+    return np.column_stack(cols) if cols else np.zeros((len(v), 0))
+
+
+def predict(eq, mesh, energy, parameter, delta, sizing):
+    """The predicted start of the next state: ``mesh`` moved along the tangent by ``delta``
+    of the parameter, shortened (halved) until no vertex moves more than PREDICTOR_CAP local
+    edge lengths and no free vertex would enter the fiber (the one-sided constraint would
+    project it onto the wall, a kink Newton takes many steps to undo). Returns (mesh, the
+    delta actually taken)."""
+    dt, _, (dirs, conormal) = tangent(mesh, energy, eq.pressure, parameter,
+                                      eq.scene.contact_angle)
+    move = np.max(np.abs(dt * delta) / sizing(mesh.vertices))
+    if move > PREDICTOR_CAP:
+        delta *= PREDICTOR_CAP / move
+    free = ~mesh.on_fiber
+    for _ in range(PREDICTOR_HALVINGS):
+        guess = mesh.with_vertices(mesh.vertices + (dt * delta)[:, None] * dirs)
+        rho = np.hypot(guess.vertices[free, 1], guess.vertices[free, 2])
+        if rho.min(initial=np.inf) > 1.0:
+            break
+        delta *= 0.5
+    return displace(mesh, dirs, conormal, dt * delta), delta
+
+
+def energy_of(scene, contact_angles=None):
+    angles = contact_angles or (scene.contact_angle,)
+    wetting = (math.cos(math.radians(angles[0])) if len(set(angles)) == 1 else
+               tuple(math.cos(math.radians(a)) for a in angles))
+    return Energy(wetting=wetting, bond=scene.bond, gravity=scene.gravity)
+
+
+def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, start=None,
+           keep_meshes=False, max_solves=80, max_time=1800.0, callback=None):
+    """Follow the branch of ``scene``'s shape in ``parameter`` from its value towards ``to``.
+
+    Parameters
+    ----------
+    scene : clam3d.Scene
+        The start; its shape ("barrel" or "clamshell") is the branch followed.
+    parameter : str
+        "volume", "contact_angle" or "bond".
+    to : float
+        Where to stop if the branch goes on [the parameter's unit].
+    step : float, optional
+        First step: relative for volume and Bond number (default 0.1 and 0.2), in degrees
+        for the contact angle (default 2).
+    accuracy : float
+        Relative energy accuracy of the start's solve; its finest level is the working
+        resolution of the whole branch (ignored with ``edge_length``).
+    edge_length : float or clam3d.mesh.Sizing, optional
+        The working resolution [r].
+    start : clam3d.Equilibrium, optional
+        An already converged start (with its mesh) at the working resolution.
+    keep_meshes : bool
+        Keep every state's mesh (memory: ~100 bytes per triangle per state).
+    max_solves : int
+        Corrector solves allowed.
+    max_time : float
+        Wall-time budget [s]; the branch ends "failed" when it runs out.
+    callback : callable, optional
+        Called as callback(branch_so_far_values, state) after every converged state.
+
+    Returns
+    -------
+    Branch
+
+    Raises
+    ------
+    ValueError
+        For a parameter the scene cannot vary, or ``to`` equal to the start.
+    """
+    t0 = time.perf_counter()
+    check_parameter(scene, parameter)
+    origin = value_of(scene, parameter)
+    to = float(to)
+    if not math.isfinite(to) or to == origin:
+        raise ValueError(f"to must be a finite {parameter} different from the start's "
+                         f"{origin:g}, got {to}")
+    with_value(scene, parameter, to)  # ValueError naming the parameter when out of range
+    direction = 1.0 if to > origin else -1.0
+    if start is None:
+        start = (solve_mesh(scene, edge_length=edge_length, max_time=STATE_TIME)
+                 if edge_length is not None else
+                 solve_mesh(scene, accuracy=accuracy, max_time=STATE_TIME))
+    solves = 1
+    if not start.converged or start.morphology != scene.shape:
+        return Branch(scene, parameter, (), (), "failed",
+                      f"the start did not converge as a {scene.shape}: {start.reason}",
+                      solves=solves, wall_time=time.perf_counter() - t0)
+    sizing = start.solver.sizing
+    calibration = _calibration(start)
+    energy = energy_of(scene)
+    mesh = Mesh.from_faces(start.vertices, start.faces)
+    states, values = [_keep(start, keep_meshes)], [origin]
+    current, value = start, origin
+    first = (FIRST_STEP[parameter] if step is None else float(step))
+    if not first > 0.0:
+        raise ValueError(f"step must be > 0, got {step}")
+    size = first
+    end, reason, bracket, failed_state = None, "", None, None
+    while end is None:
+        if solves >= max_solves or time.perf_counter() - t0 > max_time:
+            end, reason = "failed", (f"budget exhausted ({solves} solves, "
+                                     f"{time.perf_counter() - t0:.0f} s) before {parameter} = {to:g}")
+            bracket = (value, value)
+            break
+        delta = direction * (size * abs(value) if RELATIVE[parameter] else size)
+        if direction * (value + delta - to) > 0.0:
+            delta = to - value
+        guess, taken = predict(current, mesh, energy_of(with_value(scene, parameter, value)),
+                               parameter, delta, sizing)
+        target = value + taken
+        upkeep = len(states) % UPKEEP_EVERY == 0 or size < first
+        eq = _correct(with_value(scene, parameter, target), guess, sizing, calibration, upkeep)
+        solves += 1
+        verdict = _judge(scene, current, eq)
+        if verdict == "ok":
+            mesh = Mesh.from_faces(eq.vertices, eq.faces)
+            states.append(_keep(eq, keep_meshes))
+            values.append(target)
+            current, value = eq, target
+            if callback is not None:
+                callback(tuple(values), eq)
+            if eq.newton_steps <= EASY_STEPS and abs(taken) >= 0.999 * abs(delta):
+                size *= GROW
+            if target == to:
+                end, reason = "reached", f"{parameter} reached {to:g}"
+            continue
+        if verdict in ("lost stability", "topological change"):
+            end, bracket, failed_state = verdict, (value, target), eq
+            reason = _end_reason(verdict, parameter, value, target, eq)
+            break
+        size *= 0.5  # the corrector failed: a shorter step
+        if size < MIN_STEP_FRACTION * first:
+            end, bracket = _no_solution(states, values, parameter, value, target)
+            reason = (f"no {scene.shape} converged beyond {parameter} = {value:.6g} "
+                      f"(last try {target:.6g}: {eq.reason[:200]})")
+            if end == "fold":
+                reason = (f"fold: the branch turns back near {parameter} = {value:.6g}: no "
+                          f"equilibrium beyond it, and the lowest eigenvalue falls to zero "
+                          f"like the square root of the distance ({reason})")
+    return Branch(scene, parameter, tuple(values), tuple(states), end, reason, bracket,
+                  sizing=sizing, solves=solves, wall_time=time.perf_counter() - t0,
+                  last_mesh=mesh, failed_state=failed_state)
+
+
+def _correct(scene, guess, sizing, calibration, upkeep):
+    """Converge a predicted state at the working resolution; its energy error from the start's
+    a-posteriori estimate (the same relative error, ``calibration``)."""
+    eq = solve_mesh(scene, edge_length=sizing, initial=guess, max_time=STATE_TIME,
+                    tol=STATE_TOL, upkeep=1 if upkeep else 0)
+    if math.isfinite(calibration):
+        est = replace(eq.estimates, energy_error=calibration * abs(eq.energy),
+                      method=f"single level at the branch's resolution; relative error "
+                             f"{calibration:.2g} taken from the start's levels")
+        eq = replace(eq, estimates=est)
+    return eq
+
+
+def _calibration(start):
+    """The start's relative energy error estimate at its finest level (not extrapolated):
+    what every state at the same resolution is given."""
+    levels = start.levels
+    if len(levels) >= 2:
+        return abs(levels[-1]["energy"] - levels[-2]["energy"]) / 3.0 / abs(levels[-1]["energy"])
+    return start.energy_error / abs(start.energy) if start.energy else math.nan
+
+
+def _keep(eq, keep_meshes):
+    return eq if keep_meshes else replace(eq, vertices=None, faces=None, contact_loops=())
+
+
+def judge(scene, eq):
+    """'ok', 'topological change' or 'failed' for a state solved on the branch of ``scene``."""
+    topological = [e for e in eq.events if e.startswith(("rolled up", "contact line closed",
+                                                         "morphology changed"))]
+    if topological or eq.morphology != scene.shape:
+        return "topological change"
+    return "ok" if eq.converged else "failed"
+
+
+def _judge(scene, previous, eq):
+    """judge(), and 'lost stability' when the lowest eigenvalue changed sign from + to -
+    (eigenvalues come to the Lanczos tolerance, ~1e-10, so the sign is the mesh's own, with
+    its O(h^2) discretisation error: what clam3d.limit's two resolutions account for)."""
+    verdict = judge(scene, eq)
+    if verdict != "ok":
+        return verdict
+    before = previous.eigenvalues[0] if previous.eigenvalues else math.nan
+    after = eq.eigenvalues[0] if eq.eigenvalues else math.nan
+    if before > 0.0 > after:
+        return "lost stability"
+    return "ok"
+
+
+def _end_reason(kind, parameter, value, target, eq):
+    if kind == "lost stability":
+        return (f"lost stability between {parameter} = {value:.6g} and {target:.6g}: the "
+                f"lowest eigenvalue crossed zero (now {eq.eigenvalues[0]:.3g}); the branch "
+                "continues, unstable")
+    events = "; ".join(e for e in eq.events if not e.startswith("symmetry"))
+    return (f"topological change between {parameter} = {value:.6g} and {target:.6g}: "
+            f"{events or eq.morphology}")
+
+
+def _no_solution(states, values, parameter, value, target):
+    """('fold' or 'failed', bracket) when no corrector converges past ``value``: a fold when
+    the lowest eigenvalue of the last states falls towards zero (their squares, linear in the
+    parameter near a fold, extrapolate to zero within a few last steps)."""
+    lam = np.array([s.eigenvalues[0] if s.eigenvalues else np.nan for s in states])
+    v = np.array(values)
+    if len(v) >= 3 and np.all(np.isfinite(lam[-3:])) and np.all(lam[-3:] > 0):
+        fit = np.polyfit(v[-3:], lam[-3:] ** 2, 1)
+        if fit[0] != 0.0:
+            zero = -fit[1] / fit[0]
+            span = abs(v[-1] - v[-3])
+            if np.sign(zero - v[-1]) == np.sign(target - value) and \
+                    abs(zero - v[-1]) <= 3.0 * span and lam[-1] < lam[-3]:
+                return "fold", (value, target)
+    return "failed", (value, target)
+
+
+def pressure_states(branch, count=3, step=None):
+    """Continue a branch round a fold in the volume by pressure control.
+
+    From the last state, the pressure keeps moving the way it moved along the branch; each
+    state is a stationary point of E - p V at a fixed pressure (clam3d.newton.minimise with
+    volume=None), which passes smoothly round a volume fold. Past the fold its volume falls
+    again and its volume-constrained eigenvalues have one more negative one: the evidence
+    that the branch folded.
+
+    Returns
+    -------
+    list of dict
+        ``pressure``, ``volume``, ``energy``, ``lowest`` (lowest volume-constrained
+        eigenvalue), ``converged``, per state.
+    """
+    from .newton import closed_terms, minimise
+    from .stability import stability
+
+    if branch.parameter != "volume" or branch.last_mesh is None or len(branch.states) < 2:
+        return []
+    last, before = branch.states[-1], branch.states[-2]
+    p_step = (last.pressure - before.pressure) if step is None else step
+    energy = energy_of(branch.scene.with_volume(branch.values[-1]))
+    mesh, out = branch.last_mesh, []
+    p = last.pressure
+    for _ in range(count):
+        p += p_step
+        res = minimise(mesh, energy, None, pressure=p, edge_length=branch.sizing, tol=1e-9,
+                       max_newton_steps=60, upkeep_rounds=0, max_time=STATE_TIME)
+        terms = closed_terms(res.mesh, energy)
+        row = {"pressure": p, "volume": float(terms["volume"]),
+               "energy": float(terms["energy"]), "converged": res.converged,
+               "lowest": math.nan}
+        if res.converged:
+            st = stability(res.mesh, energy, p)
+            row["lowest"] = st.eigenvalues[0]
+            mesh = res.mesh
+        out.append(row)
+        if not res.converged:
+            break
+    return out
+
+

@@ -1,0 +1,556 @@
+"""Where a branch ends, to a tolerance: stability limits, folds, topological changes.
+
+``limit(scene, parameter, direction)`` follows the branch of ``scene`` (clam3d.branch) to its
+end and locates the end (DESIGN.md section 4):
+
+- a transversal eigenvalue crossing ("lost stability") by the secant method on the lowest
+  eigenvalue, each iterate a state solved from its nearest neighbour on the branch;
+- a fold by bisection between the last state and the first parameter with no equilibrium,
+  refined by the square-root law (the lowest eigenvalue squared is linear in the distance to
+  the fold, fitted on the last states) and confirmed by continuing round the fold under
+  pressure control, where the states carry one more negative eigenvalue
+  (clam3d.branch.pressure_states);
+- a topological change by bisection between the last state before and the first after.
+
+The end is then located again on the branch's meshes subdivided once (h / 2): the two
+resolutions give a Richardson value (the end moves like h^2) and the discretisation part of
+the uncertainty, |end_h - end_h/2| / 3; the bracket of the finer location is the other part.
+At Bo = 0 a barrel's stability limit is exact (barrel.rollup_volume), no mesh.
+
+``detachment_volume(contact_angle, bond)`` is the largest V_R a horizontal fiber holds: the
+fold of the pendant branch as V_R grows.
+"""
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.optimize import brentq
+
+import barrel
+
+from . import branch as br
+from .mesh import Mesh, subdivide
+from .meshsolve import solve_mesh
+from .scene import Scene
+
+KINDS = ("lost stability", "fold", "topological change", "none", "failed")
+#: Default tolerance of a located end, relative to the parameter's value (0.5 %).
+DEFAULT_TOLERANCE = 0.005
+#: Bounds of the parameters a branch is followed to when no end comes first.
+BOUNDS = {"volume": (1.0, 1e6), "contact_angle": (0.5, 179.5), "bond": (1e-6, 10.0)}
+#: Iterations of the end locators (secant, bisection) per resolution.
+MAX_LOCATE = 24
+#: detachment_volume starts the pendant branch at this fraction of the force-balance scale
+#: 4 pi / Bo (Lorenceau, Clanet and Quere): well below the fold (measured at 0.9 to 1.3 of it),
+#: where the pendant clamshell exists at every angle.
+DETACH_START = 0.3
+#: Pressure-controlled states computed past a fold as its evidence.
+FOLD_EVIDENCE_STATES = 3
+
+
+@dataclass(frozen=True)
+class Limit:
+    """Where a branch ends.
+
+    Attributes
+    ----------
+    value : float
+        The parameter at the end [its unit] (NaN when the branch did not end: kind "none").
+    uncertainty : float
+        Combined uncertainty of ``value``: the bracket of the finest location plus the
+        discretisation estimate |end_h - end_h/2| / 3 (0 for an exact limit).
+    kind : str
+        One of KINDS: "lost stability", "fold", "topological change", "none" (no end
+        before the bound), "failed" (numerics; ``reason`` says what).
+    parameter : str
+    direction : int
+        +1 (the parameter grew) or -1.
+    method : str
+        "exact" (barrel.rollup_volume) or "mesh".
+    converged : bool
+        Whether the end was located to the tolerance at both resolutions.
+    reason : str
+    branch : clam3d.branch.Branch or None
+        The branch at the working resolution.
+    last : clam3d.Equilibrium or None
+        The last equilibrium before the end (the drop on the verge), at the finer resolution.
+    resolutions : tuple of dict
+        Per resolution: edge_length [r], value, bracket, solves.
+    evidence : dict
+        What shows the kind: the eigenvalues across a crossing, the square-root fit and the
+        pressure-controlled states past a fold, the events of a topological change.
+    solves : int
+        Solves in all (branch and locators).
+    wall_time : float [s]
+    """
+
+    value: float
+    uncertainty: float
+    kind: str
+    parameter: str
+    direction: int
+    method: str
+    converged: bool
+    reason: str
+    branch: object = field(default=None, repr=False)
+    last: object = field(default=None, repr=False)
+    resolutions: tuple = ()
+    evidence: dict = field(default_factory=dict, repr=False)
+    solves: int = 0
+    wall_time: float = 0.0
+
+    def to_dict(self):
+        """JSON-ready summary (no meshes)."""
+        from .result import _plain
+
+        return _plain({"value": self.value, "uncertainty": self.uncertainty,
+                       "kind": self.kind, "parameter": self.parameter,
+                       "direction": self.direction, "method": self.method,
+                       "converged": self.converged, "reason": self.reason,
+                       "resolutions": list(self.resolutions), "solves": self.solves,
+                       "wall_time": self.wall_time,
+                       "evidence": {k: v for k, v in self.evidence.items()
+                                    if isinstance(v, (int, float, str, list, tuple, dict))}})
+
+
+def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, accuracy=1e-2,
+          method="auto", to=None, step=None, max_solves=120, max_time=1800.0):
+    """Where the branch of ``scene``'s shape ends as ``parameter`` moves in ``direction``.
+
+    Parameters
+    ----------
+    scene : clam3d.Scene
+        The start: a converged, stable state of its shape ("barrel" or "clamshell").
+    parameter : str
+        "volume", "contact_angle" or "bond".
+    direction : int
+        +1 or -1: the way the parameter moves.
+    tolerance : float
+        Relative tolerance of the located end (default 0.5 %), in (0, 0.2].
+    accuracy : float
+        Relative energy accuracy of the start solve, whose finest level is the working
+        resolution (default 1e-2; the end is located again at half that edge length).
+    method : str
+        "auto": exact where it exists (a barrel at Bo = 0, in volume or contact angle), else
+        the mesh; "mesh": always the mesh (to check the exact limit).
+    to : float, optional
+        How far to follow at most (default BOUNDS).
+    step : float, optional
+        The branch's first step (clam3d.branch.follow).
+    max_solves, max_time : int, float
+        Budgets over everything.
+
+    Returns
+    -------
+    Limit
+
+    Raises
+    ------
+    ValueError
+        A parameter the scene cannot vary, a direction other than +1 / -1, ``to`` on the
+        wrong side of the start, a tolerance outside (0, 0.2], an unknown method.
+    """
+    t0 = time.perf_counter()
+    br.check_parameter(scene, parameter)
+    if direction not in (1, -1):
+        raise ValueError(f"direction must be +1 or -1, got {direction!r}")
+    if not (isinstance(tolerance, (int, float)) and 0.0 < tolerance <= 0.2):
+        raise ValueError(f"tolerance must be in (0, 0.2] (relative), got {tolerance!r}")
+    if method not in ("auto", "mesh"):
+        raise ValueError(f"method must be 'auto' or 'mesh', got {method!r}")
+    origin = br.value_of(scene, parameter)
+    bound = BOUNDS[parameter][0 if direction < 0 else 1] if to is None else float(to)
+    if (bound - origin) * direction <= 0.0:
+        raise ValueError(f"to = {bound:g} is not on the {'+' if direction > 0 else '-'} side "
+                         f"of the start's {parameter} = {origin:g}")
+    if method == "auto" and _exact_applies(scene, parameter):
+        return _exact_limit(scene, parameter, direction, bound, t0)
+    return _mesh_limit(scene, parameter, direction, bound, tolerance, accuracy, step,
+                       max_solves, max_time, t0)
+
+
+def _exact_applies(scene, parameter):
+    return scene.shape == "barrel" and scene.bond == 0.0 and parameter in ("volume",
+                                                                         "contact_angle")
+
+
+def _exact_limit(scene, parameter, direction, bound, t0):
+    """The barrel's roll-up at Bo = 0 (barrel.rollup_volume), where the m = 1 eigenvalue
+    crosses zero: barrels are stable above the roll-up volume and below the roll-up angle."""
+    theta, volume = scene.contact_angle, scene.volume
+    note = "exact: barrel.rollup_volume (the m = 1 eigenvalue of the axisymmetric problem)"
+    if parameter == "volume":
+        try:
+            value = barrel.rollup_volume(theta)
+        except ValueError as exc:
+            return Limit(math.nan, math.nan, "none", parameter, direction, "exact", True,
+                         f"no stable barrel at theta = {theta:g} deg: {exc}",
+                         wall_time=time.perf_counter() - t0)
+        ends = direction < 0 and value < volume and value > bound
+    else:
+        value = _rollup_angle(volume)
+        ends = direction > 0 and value > theta and value < bound
+    if not ends:
+        return Limit(math.nan, 0.0, "none", parameter, direction, "exact", True,
+                     f"the barrel stays stable up to {parameter} = {bound:g} ({note}: the "
+                     f"roll-up is at {value:.6g}, not on this side)",
+                     wall_time=time.perf_counter() - t0)
+    return Limit(value, value * 1e-10, "lost stability", parameter, direction, "exact", True,
+                 f"the barrel loses stability (rolls up) at {parameter} = {value:.8g}; {note}",
+                 evidence={"rollup_volume": value if parameter == "volume" else volume},
+                 wall_time=time.perf_counter() - t0)
+
+
+def _rollup_angle(volume):
+    """The contact angle [deg] at which a barrel of this volume rolls up (rollup_volume is
+    increasing in the angle)."""
+    return brentq(lambda t: math.log(barrel.rollup_volume(t) / volume), 0.01, 89.0,
+                  xtol=1e-10)
+
+
+def _mesh_limit(scene, parameter, direction, bound, tolerance, accuracy, step, max_solves,
+                max_time, t0):
+    branch = br.follow(scene, parameter, bound, step=step, accuracy=accuracy,
+                       max_solves=max_solves, max_time=max_time)
+    solves = branch.solves
+    if branch.end in ("reached",):
+        return Limit(math.nan, 0.0, "none", parameter, direction, "mesh", True,
+                     f"no end before {parameter} = {bound:g}: {branch.reason}", branch=branch,
+                     solves=solves, wall_time=time.perf_counter() - t0)
+    if branch.end == "failed" or len(branch.states) < 2:
+        return Limit(math.nan, math.nan, "failed", parameter, direction, "mesh", False,
+                     branch.reason, branch=branch, solves=solves,
+                     wall_time=time.perf_counter() - t0)
+    kind = branch.end
+    located = []
+    for level in (0, 1):
+        near = _near_end(branch, kind, level)
+        loc = _locate(scene, parameter, kind, near, tolerance,
+                      deadline=t0 + max_time, max_solves=max(4, max_solves - solves))
+        solves += loc["solves"]
+        located.append(loc)
+    coarse, fine = located
+    evidence = dict(fine["evidence"])
+    if kind == "fold":
+        evidence["pressure_states"] = br.pressure_states(fine["branch"], FOLD_EVIDENCE_STATES)
+    values = [loc["value"] for loc in located]
+    converged = all(loc["converged"] for loc in located)
+    if all(math.isfinite(v) for v in values):
+        value = fine["value"] + (fine["value"] - coarse["value"]) / 3.0
+        uncertainty = abs(fine["value"] - coarse["value"]) / 3.0 + fine["halfwidth"]
+    else:
+        value, uncertainty, converged = fine["value"], math.nan, False
+    resolutions = tuple({"edge_length": loc["edge_length"], "value": loc["value"],
+                         "bracket": loc["bracket"], "solves": loc["solves"],
+                         "converged": loc["converged"]} for loc in located)
+    reason = (f"{kind} at {parameter} = {value:.6g} +- {uncertainty:.2g} (Richardson from "
+              f"edge lengths {coarse['edge_length']:.3g} and {fine['edge_length']:.3g}: "
+              f"{coarse['value']:.6g} and {fine['value']:.6g}); {branch.reason}")
+    if kind == "fold":
+        past = evidence["pressure_states"]
+        ok = _fold_confirmed(past, fine["last"])
+        evidence["fold_confirmed"] = ok
+        reason += ("; round the fold under pressure control the volume falls again and the "
+                   "states carry one more negative eigenvalue" if ok else
+                   "; NOT confirmed under pressure control")
+    return Limit(value, uncertainty, kind, parameter, direction, "mesh", converged, reason,
+                 branch=branch, last=fine["last"], resolutions=resolutions, evidence=evidence,
+                 solves=solves, wall_time=time.perf_counter() - t0)
+
+
+def _fold_confirmed(past, last):
+    """Pressure-controlled states past the fold: converged, volume below the last state's,
+    lowest eigenvalue negative."""
+    if not past or last is None:
+        return False
+    good = [p for p in past if p["converged"]]
+    return bool(good) and all(p["volume"] < last.volume and p["lowest"] < -br.STABILITY_TOL
+                              for p in good[1:] or good)
+
+
+@dataclass
+class _Near:
+    """The states around an end at one resolution: the last state on the branch (value,
+    Equilibrium, mesh) and the first value past the end (with its state when one converged)."""
+
+    sizing: object
+    value: float
+    state: object
+    mesh: Mesh
+    past: float
+    past_state: object
+    history: list
+
+
+def _near_end(branch, kind, level):
+    """The bracket of the branch's end, at its resolution (level 0) or on its last mesh
+    subdivided once (level 1, converged again at half the edge length)."""
+    value, state, mesh = branch.values[-1], branch.states[-1], branch.last_mesh
+    history = list(zip(branch.values, branch.states))
+    sizing = branch.sizing
+    if level == 1:
+        sizing = sizing.scaled(0.5)
+        scene = br.with_value(branch.scene, branch.parameter, value)
+        state = solve_mesh(scene, edge_length=sizing, initial=subdivide(mesh), tol=br.STATE_TOL,
+                           upkeep=0, max_time=br.STATE_TIME)
+        mesh = Mesh.from_faces(state.vertices, state.faces)
+        history = [(value, state)]
+    past = branch.bracket[1]
+    return _Near(sizing, value, state, mesh, past, branch.failed_state if level == 0 else None,
+                 history)
+
+
+@dataclass(frozen=True)
+class Bracket:
+    """An end bracketed between ``good`` (on the branch) and ``bad`` (past its end).
+
+    Attributes
+    ----------
+    good, bad : float
+        Parameter values either side of the end.
+    value : float
+        Best estimate of the end: the secant zero of the lowest eigenvalue (a crossing), the
+        square-root fit (a fold), else the midpoint; always within [good, bad] widened by one
+        bracket width for a fold fit.
+    evaluations : int
+    lowest_good, lowest_bad : float
+        Lowest eigenvalue at the two ends of the bracket (NaN where unknown).
+    history : tuple of (value, lowest)
+        Every point on the branch side, in order (the fold fit's data).
+    """
+
+    good: float
+    bad: float
+    value: float
+    evaluations: int
+    lowest_good: float = math.nan
+    lowest_bad: float = math.nan
+    history: tuple = ()
+
+    @property
+    def halfwidth(self):
+        return 0.5 * abs(self.bad - self.good)
+
+
+def refine_end(evaluate, kind, good, bad, *, lowest_good=math.nan, lowest_bad=math.nan,
+               history=(), tolerance=DEFAULT_TOLERANCE, max_evaluations=MAX_LOCATE,
+               deadline=math.inf):
+    """Shrink the bracket of a branch's end.
+
+    Parameters
+    ----------
+    evaluate : callable
+        value -> (side, lowest): side +1 on the branch before its end, -1 past it, 0 for a
+        failed evaluation (counted past the end, so the bracket shrinks towards known-good
+        points); lowest the lowest eigenvalue there (NaN when unknown).
+    kind : str
+        "lost stability" (secant on ``lowest``, safeguarded to the bracket's middle 80 %),
+        "fold" or "topological change" (bisection).
+    good, bad : float
+        The initial bracket.
+    lowest_good, lowest_bad : float
+        Lowest eigenvalues known at the bracket's ends.
+    history : sequence of (value, lowest)
+        Branch points already known (for the fold's square-root fit).
+    tolerance : float
+        Stop when |bad - good| <= tolerance |good|.
+    max_evaluations : int
+    deadline : float
+        time.perf_counter() after which no evaluation starts.
+
+    Returns
+    -------
+    Bracket
+    """
+    history = list(history)
+    count = 0
+    secant = kind == "lost stability"
+    while abs(bad - good) > tolerance * abs(good) and count < max_evaluations and \
+            time.perf_counter() < deadline:
+        trial = 0.5 * (good + bad)
+        if secant and lowest_good > 0.0 >= lowest_bad:
+            lo, hi = sorted((good, bad))
+            trial = min(max(good + (bad - good) * lowest_good / (lowest_good - lowest_bad),
+                            lo + 0.1 * (hi - lo)), hi - 0.1 * (hi - lo))
+        side, lowest = evaluate(trial)
+        count += 1
+        if side > 0:
+            good, lowest_good = trial, lowest
+            history.append((trial, lowest))
+        else:
+            bad = trial
+            if side < 0:
+                lowest_bad = lowest
+    value = 0.5 * (good + bad)
+    if secant and lowest_good > 0.0 >= lowest_bad:
+        value = good + (bad - good) * lowest_good / (lowest_good - lowest_bad)
+    elif kind == "fold":
+        fit = fold_from_eigenvalues(history, good, bad)
+        if math.isfinite(fit):
+            value = fit
+    return Bracket(good, bad, value, count, lowest_good, lowest_bad, tuple(history))
+
+
+def fold_from_eigenvalues(history, good, bad, points=4):
+    """Where the lowest eigenvalue of a branch goes to zero like sqrt(v* - v): the zero v* of
+    a straight line fitted to lambda^2 on the ``points`` states nearest the bracket's good end
+    (lambda > 0 only). NaN with fewer than three such states or a zero farther than one bracket
+    width outside the bracket (the states are not yet close enough to the fold)."""
+    pts = sorted(((float(v), float(lam)) for v, lam in history if lam > 0.0),
+                 key=lambda p: abs(p[0] - good))[:points]
+    if len(pts) < 3:
+        return math.nan
+    v = np.array([p[0] for p in pts])
+    lam2 = np.array([p[1] for p in pts]) ** 2
+    slope, offset = np.polyfit(v, lam2, 1)
+    if slope == 0.0:
+        return math.nan
+    zero = -offset / slope
+    lo, hi = sorted((good, bad))
+    return float(zero) if lo - (hi - lo) <= zero <= hi + (hi - lo) else math.nan
+
+
+def _locate(scene, parameter, kind, near, tolerance, deadline, max_solves):
+    """refine_end on mesh solves at one resolution, each started from the nearest state on
+    the branch side. Returns a dict of the located end."""
+    latest = {"state": near.state, "mesh": near.mesh}
+    states = [(near.value, near.state)]
+
+    def evaluate(value):
+        eq, mesh = _solve_at(scene, parameter, value, latest["state"], latest["mesh"],
+                             near.sizing)
+        side = _side(scene, kind, eq)
+        if side > 0:
+            latest.update(state=eq, mesh=mesh)
+            states.append((value, eq))
+        return side, _lowest(eq)
+
+    history = [(v, _lowest(s)) for v, s in near.history]
+    lam_bad = _lowest(near.past_state) if near.past_state is not None else math.nan
+    found = refine_end(evaluate, kind, near.value, near.past, lowest_good=_lowest(near.state),
+                       lowest_bad=lam_bad, history=history, tolerance=tolerance,
+                       max_evaluations=min(MAX_LOCATE, max_solves), deadline=deadline)
+    evidence, branch_like = {}, None
+    if kind == "lost stability":
+        evidence["lowest eigenvalue either side"] = [found.lowest_good, found.lowest_bad]
+    elif kind == "fold":
+        evidence["fold_fit"] = fold_from_eigenvalues(found.history, found.good, found.bad)
+        evidence["fold_fit_points"] = [list(p) for p in found.history[-4:]]
+        branch_like = br.Branch(scene, parameter, tuple(v for v, _ in states),
+                                tuple(s for _, s in states), "fold", "", (found.good, found.bad),
+                                sizing=near.sizing, last_mesh=latest["mesh"])
+    elif kind == "topological change" and near.past_state is not None:
+        evidence["events past the end"] = [e for e in near.past_state.events
+                                           if not e.startswith("symmetry")]
+    return {"value": found.value, "halfwidth": found.halfwidth,
+            "bracket": (found.good, found.bad), "solves": found.evaluations,
+            "converged": abs(found.bad - found.good) <= tolerance * abs(found.good),
+            "last": latest["state"], "edge_length": near.sizing.h, "evidence": evidence,
+            "branch": branch_like}
+
+
+def _side(scene, kind, eq):
+    """+1 when a solve lies on the branch before its end, -1 past it, 0 for a failed solve of
+    a crossing (counted past it: the bracket shrinks towards the states known good)."""
+    verdict = br.judge(scene, eq)
+    if kind == "lost stability":
+        if verdict != "ok":
+            return 0
+        return 1 if _lowest(eq) > 0.0 else -1
+    return 1 if verdict == "ok" else -1
+
+
+def _solve_at(scene, parameter, value, state, mesh, sizing):
+    """A state at ``value`` of the parameter started from ``state`` moved along the tangent."""
+    target = br.with_value(scene, parameter, value)
+    guess, taken = br.predict(state, mesh, br.energy_of(br.with_value(scene, parameter,
+                                                                     br.value_of(state.scene, parameter))),
+                              parameter, value - br.value_of(state.scene, parameter), sizing)
+    if abs(taken - (value - br.value_of(state.scene, parameter))) > 1e-12 * max(1.0, abs(value)):
+        guess = mesh  # the predictor had to shorten the step: start from the state itself
+    eq = solve_mesh(target, edge_length=sizing, initial=guess, tol=br.STATE_TOL, upkeep=0,
+                    max_time=br.STATE_TIME)
+    new_mesh = Mesh.from_faces(eq.vertices, eq.faces) if eq.vertices is not None else None
+    return eq, new_mesh
+
+
+def _lowest(eq):
+    return eq.eigenvalues[0] if eq is not None and eq.eigenvalues else math.nan
+
+
+def detachment_volume(contact_angle, bond, *, tolerance=0.01, accuracy=1e-2, start=None,
+                      max_solves=150, max_time=1800.0):
+    """The largest drop a horizontal fiber holds: V_R at the fold of the pendant branch.
+
+    Parameters
+    ----------
+    contact_angle : float
+        Young contact angle [deg], in (0, 180).
+    bond : float
+        Bond number rho g r^2 / gamma [-], > 0 (gravity across the fiber).
+    tolerance : float
+        Relative tolerance of the located fold (default 1 %).
+    accuracy : float
+        Energy accuracy of the start solve, which sets the working resolution.
+    start : float, optional
+        V_R at which the pendant branch starts (default DETACH_START x 4 pi / Bo).
+    max_solves, max_time : int, float
+        Budgets.
+
+    Returns
+    -------
+    Limit
+        kind "fold" with ``last`` the drop on the verge of dripping; the evidence holds the
+        pressure-controlled states past the fold. For comparison, the force balance of the
+        weight against surface tension on two contact circles gives ~4 pi / Bo (Lorenceau,
+        Clanet and Quere 2004), and the seed paper's correlation 7.98 (cos theta)^0.442
+        Bo^-1.129 (its point 3425 at Bo 0.0044, 30 deg).
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter: a contact angle outside (0, 180), a Bond number <= 0, NaN.
+    """
+    theta = _positive_angle(contact_angle)
+    bo = float(bond)
+    if not (math.isfinite(bo) and bo > 0.0):
+        raise ValueError(f"bond must be > 0 for a drop to detach (gravity across the fiber), "
+                         f"got {bond!r}")
+    v0 = DETACH_START * 4.0 * math.pi / bo if start is None else float(start)
+    scene = Scene(v0, theta, bond=bo, shape="clamshell")
+    lim = limit(scene, "volume", +1, tolerance=tolerance, accuracy=accuracy,
+                max_solves=max_solves, max_time=max_time)
+    return replace(lim, reason=f"detachment of a pendant drop, theta {theta:g} deg, Bo {bo:g}: "
+                               f"{lim.reason}")
+
+
+def detachment_volume_si(fiber_radius, contact_angle, surface_tension=0.072, density=998.0,
+                         gravity=9.81, tilt=0.0, **options):
+    """detachment_volume from SI values: returns (Limit, volume [m^3]).
+
+    Raises
+    ------
+    ValueError
+        For a tilted fiber (tilt != 0: gravity along the fiber slides the drop instead) and
+        the checks of clam3d.Scene.from_si.
+    """
+    if tilt != 0.0:
+        raise ValueError(f"tilt must be 0 (a horizontal fiber) for detachment; on a tilted "
+                         f"fiber the drop slides, got tilt = {tilt!r}")
+    scene = Scene.from_si(fiber_radius, fiber_radius**3, contact_angle,
+                          surface_tension=surface_tension, density=density, gravity=gravity)
+    lim = detachment_volume(contact_angle, scene.bond, **options)
+    return lim, lim.value * fiber_radius**3
+
+
+def _positive_angle(contact_angle):
+    try:
+        theta = float(contact_angle)
+    except (TypeError, ValueError):
+        raise ValueError(f"contact_angle must be a number in (0, 180) deg, got "
+                         f"{contact_angle!r}") from None
+    if not (math.isfinite(theta) and 0.0 < theta < 180.0):
+        raise ValueError(f"contact_angle must be in (0, 180) deg, got {contact_angle!r}")
+    return theta

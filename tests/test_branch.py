@@ -1,0 +1,153 @@
+"""Branch following and branch ends: the locators on branches with a known end, the exact
+roll-up, the mesh path against it, detachment, and bad input."""
+
+import math
+
+import numpy as np
+import pytest
+
+import barrel
+import clam3d
+from clam3d.branch import follow, tangent
+from clam3d.limit import fold_from_eigenvalues, limit, refine_end
+from clam3d.mesh import Mesh
+
+
+def _fold(v_star, a=0.2):
+    """A synthetic branch with a fold at v_star: equilibria for v < v_star only, the lowest
+    eigenvalue sqrt(a (v_star - v)) (the saddle-node normal form)."""
+    def evaluate(v):
+        return (1, math.sqrt(a * (v_star - v))) if v < v_star else (-1, math.nan)
+    return evaluate
+
+
+def test_fold_locator_on_a_synthetic_fold():
+    evaluate = _fold(3.7)
+    history = [(v, evaluate(v)[1]) for v in (2.6, 2.8, 3.0)]
+    found = refine_end(evaluate, "fold", 3.0, 4.0, history=history, tolerance=0.005)
+    # the bracket shrinks to the tolerance and still holds the fold ...
+    assert found.good < 3.7 <= found.bad and found.bad - found.good <= 0.005 * found.good
+    # ... and the square-root fit of lambda^2 (exactly linear here) lands on it, far inside
+    # the bracket's half-width: a midpoint would be off by up to 0.009
+    assert found.value == pytest.approx(3.7, abs=1e-9)
+
+
+def test_fold_fit_needs_states_near_the_fold():
+    # two states only: no fit (NaN), never a made-up fold
+    assert math.isnan(fold_from_eigenvalues([(1.0, 0.5), (2.0, 0.3)], 2.0, 3.0))
+    # a zero far outside the bracket: the states are not near a fold
+    lam = [(v, 1.0 - 0.01 * v) for v in (0.0, 1.0, 2.0)]
+    assert math.isnan(fold_from_eigenvalues(lam, 2.0, 2.5))
+
+
+def test_crossing_locator_on_a_synthetic_crossing():
+    # a transversal crossing at 17.83 with curvature: the secant, safeguarded, converges
+    # in far fewer evaluations than bisection (which needs ~13 for 1e-3 of 10)
+    def evaluate(v):
+        lam = 0.01 * (v - 17.83) + 0.002 * (v - 17.83) ** 2
+        return (1 if lam > 0 else -1), lam
+
+    found = refine_end(evaluate, "lost stability", 25.0, 15.0, lowest_good=evaluate(25.0)[1],
+                       lowest_bad=evaluate(15.0)[1], tolerance=1e-3)
+    assert found.value == pytest.approx(17.83, abs=1e-4)
+    assert found.evaluations <= 10
+
+
+def test_exact_limit_is_the_roll_up_without_a_mesh(monkeypatch):
+    import clam3d.branch as branch
+
+    monkeypatch.setattr(branch, "follow", lambda *a, **k: pytest.fail("a branch was followed"))
+    lim = limit(clam3d.Scene(40.0, 30.0), "volume", -1)
+    assert lim.method == "exact" and lim.kind == "lost stability"
+    assert lim.value == barrel.rollup_volume(30.0)
+    # followed up in V the barrel never rolls up at Bo = 0: no end, said so
+    up = limit(clam3d.Scene(40.0, 30.0), "volume", +1)
+    assert up.kind == "none" and math.isnan(up.value) and "stays stable" in up.reason
+    # in the contact angle: the angle whose roll-up volume is this barrel's
+    angle = limit(clam3d.Scene(100.0, 40.0), "contact_angle", +1)
+    assert barrel.rollup_volume(angle.value) == pytest.approx(100.0, rel=1e-9)
+
+
+def test_tangent_predicts_the_next_state():
+    # the tangent of the linearised equations moves a converged barrel towards the next
+    # volume: its start is closer than the old state (measured 1.7x smaller KKT residual at
+    # every step size; the stability frame's tangential carry, which keeps the contact row
+    # healthy over many steps, leaves a first-order tangential part in the discrete residual)
+    scene = clam3d.Scene(40.0, 30.0)
+    eq = clam3d.solve_mesh(scene, edge_length=0.3, stability=False)
+    mesh = Mesh.from_faces(eq.vertices, eq.faces)
+    from clam3d.branch import energy_of
+    from clam3d.newton import _residual, displace, frame
+
+    energy = energy_of(scene)
+    dt, dp, (dirs, conormal) = tangent(mesh, energy, eq.pressure, "volume", 30.0)
+    d0, c0, a0 = frame(mesh)
+    for dv in (0.8, 0.2):
+        guess = displace(mesh, dirs, conormal, dt * dv)
+        d, c, a = frame(guess)
+        predicted = _residual(guess, energy, 40.0 + dv, eq.pressure + dp * dv, d, c, a)[0]
+        plain = _residual(mesh, energy, 40.0 + dv, eq.pressure, d0, c0, a0)[0]
+        assert predicted < plain / 1.5, (dv, predicted, plain)
+        # and the predicted start holds the volume asked for to first order
+        from clam3d.newton import closed_terms
+        assert closed_terms(guess, energy)["volume"] == pytest.approx(40.0 + dv, abs=0.05 * dv)
+
+
+def test_follow_reaches_its_target_and_states_are_complete():
+    scene = clam3d.Scene(40.0, 30.0)
+    b = follow(scene, "volume", 36.0, edge_length=0.3, step=0.05)
+    assert b.end == "reached" and b.values[-1] == 36.0 and b.values[0] == 40.0
+    assert all(eq.converged and eq.morphology == "barrel" and eq.stable for eq in b.states)
+    assert np.all(np.diff(b.values) < 0)
+    frame = b.to_frame()
+    assert list(frame["volume [r^3]"]) == list(b.values)
+    exact = barrel.from_volume(np.array(b.values), 30.0).energy
+    # h = 0.3 on a barrel of thickness ~1.1: relative error ~3e-3 (C (h/n)^2, C ~ 0.16)
+    assert np.allclose(frame["energy [gamma r^2]"], exact, rtol=6e-3)
+    assert (frame["energy_error [gamma r^2]"] > 0).all()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(parameter="size", direction=-1), "parameter must be one of"),
+    (dict(parameter="volume", direction=0), "direction must be"),
+    (dict(parameter="volume", direction=-1, to=50.0), "not on the - side"),
+    (dict(parameter="volume", direction=-1, tolerance=0.5), "tolerance"),
+    (dict(parameter="volume", direction=-1, method="evolver"), "method"),
+])
+def test_limit_rejects_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        limit(clam3d.Scene(40.0, 30.0), **kwargs)
+
+
+def test_follow_rejects_what_it_cannot_follow():
+    with pytest.raises(ValueError, match="shape"):
+        follow(clam3d.Scene(40.0, 30.0, shape="auto"), "volume", 30.0)
+    with pytest.raises(ValueError, match="along the fiber"):
+        follow(clam3d.Scene(40.0, 30.0, bond=0.01, gravity=(-1.0, 0.0, 0.0)), "volume", 30.0)
+    with pytest.raises(ValueError, match="to must be"):
+        follow(clam3d.Scene(40.0, 30.0), "volume", 40.0)
+    with pytest.raises(ValueError, match="volume"):
+        follow(clam3d.Scene(40.0, 30.0), "volume", -5.0)
+
+
+@pytest.mark.parametrize("args, match", [((30.0, 0.0), "bond must be > 0"),
+                                         ((180.0, 0.01), "contact_angle"),
+                                         ((float("nan"), 0.01), "contact_angle")])
+def test_detachment_rejects_bad_input(args, match):
+    with pytest.raises(ValueError, match=match):
+        clam3d.detachment_volume(*args)
+    with pytest.raises(ValueError, match="tilt"):
+        clam3d.detachment_volume_si(4e-4, 30.0, tilt=30.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("theta", [30.0, 60.0])
+def test_mesh_roll_up_matches_the_exact_limit(theta):
+    # acceptance: the barrel followed down in V on the mesh ends where barrel.rollup_volume
+    # says, within 0.5 %, its uncertainty covering the difference
+    exact = barrel.rollup_volume(theta)
+    start = clam3d.Scene(2.2 * exact if theta < 45 else 1.4 * exact, theta)
+    lim = limit(start, "volume", -1, method="mesh")
+    assert lim.kind == "lost stability" and lim.method == "mesh"
+    assert abs(lim.value / exact - 1) <= 5e-3, (lim.value, exact)
+    assert abs(lim.value - exact) <= lim.uncertainty, (lim.value, lim.uncertainty, exact)
