@@ -28,14 +28,29 @@ formula subtracts two nearly equal numbers::
     E      = 4 pi (n + a) ((n - c) K1 - a sin^2(theta) J1 / (n (n - c)))
     V      = 2 pi (n - a) (n + a)^2 / n * I_V,  I_V = int (s^2 - sin^2)(n - (n - a) sin^2)/Delta
     S      = 4 int_0^phi_m (n Delta - 1)(n Delta + a/Delta) dphi       projected area (shadow)
+           = 4 (n^2 (phi_m - k^2 (phi_m - sin cos)/2) + a n phi_m - n E(phi_m) - a F(phi_m))
     p      = 2 (n - c)/(n^2 - 1)
+
+The shadow's envelope ends at the contact line (phi_m = phi_1) for theta <= 90 deg; beyond,
+at the vertical tangent r^2 = -a n, where Delta^2 = k' = -a/n: the half-period point, with
+F(phi_m) = K(k)/2 and E(phi_m) = (E(k) + 1 - k')/2, so only complete integrals are new.
 
 I_V reduces to F, J1 and an elementary term, but that reduction cancels digits when k -> 0
 (drops barely thicker than the fiber) or phi_1 -> 0 (thin drops at small angles). Exactly
 there the integrand's singularities, at phi = pi/2 +- i arccosh(1/k), lie far from
 [0, phi_1] on the scale of the interval, so I_V is integrated by Gauss-Legendre quadrature
 instead, wherever the Bernstein-ellipse radius of the nearest singularity is at least
-GAUSS_MIN_RHO.
+GAUSS_MIN_RHO (the shadow likewise).
+
+``from_volume`` inverts V_R(n) with the slope d log V / d log(n - 1) in closed form:
+differentiating under the integral sign (the integrand of I_V vanishes at phi_1),
+
+    dI_V/d eps = int [(s^2)' (n - (n - a) t) + (s^2 - t)(1 - (n - a)' t)] / Delta
+                 + (k^2)'/2 int (s^2 - t)(n - (n - a) t) t / Delta^3,        t = sin^2,
+
+which reduces to F, J1, J2 = int sin^4/Delta and int 1/Delta^3 = (E - k^2 s c n)/k'^2; the
+k'^2 = a^2/n^2 of that last term cancels against the a^2 in (k^2)' = -2 (a/n)(a/n)', so
+nothing is divided by 1 - k^2 (see ``_volume_integral_derivative``).
 
 References
 ----------
@@ -45,26 +60,30 @@ G. McHale, M. I. Newton, B. J. Carroll, "The shape and stability of small liquid
 fibers", Oil & Gas Science and Technology 56, 47 (2001).
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import ellipeinc, ellipkinc, elliprd, elliprf
+from scipy.special import ellipe, ellipeinc, ellipkinc, ellipkm1, elliprd, elliprf
 
 from ._validate import as_float_array, check_range, scalar_or_array
+from ._volume_root import solve_thickness
 
 #: Gauss-Legendre quadrature of I_V is used where the nearest singularity of its integrand
 #: has Bernstein-ellipse radius rho >= GAUSS_MIN_RHO for the interval [0, phi_1]; the error of
 #: GAUSS_NODES nodes is then of order rho^(-2 GAUSS_NODES) <= 3^-40 ~ 1e-19, below rounding.
 #: Where rho < 3, k^2 > 0.5 and phi_1 > 1.1 rad (over n - 1 in [1e-12, 1e7], theta in
 #: [0, 179.99] deg), so the reduction to F and J1 loses at most a few bits.
+#: Where the interval is short or the singularity far, fewer nodes reach that bound: the error
+#: of N nodes is about max|f| r^(-2N) on any Bernstein ellipse E_r with r <= rho, and the
+#: integrands' powers of sin^2 (up to the second) grow like exp(phi (r - 1/r)) on E_r for
+#: [0, phi]. A point gets the fewest N of GAUSS_TIERS with
+#: min_r [phi (r - 1/r) - 2 N log r] <= GAUSS_LOG_ERR = log(3^-40), else GAUSS_NODES.
 GAUSS_MIN_RHO = 3.0
 GAUSS_NODES = 20
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(GAUSS_NODES)
-
-#: Relative volume tolerance of ``from_volume``'s root finder, and its iteration cap.
-VOLUME_RTOL = 2e-15
-VOLUME_MAXITER = 100
-
+GAUSS_TIERS = (20, 14, 10, 7, 5)
+GAUSS_LOG_ERR = -2.0 * GAUSS_NODES * np.log(GAUSS_MIN_RHO)
+_GAUSS_RULES = {n: np.polynomial.legendre.leggauss(n) for n in GAUSS_TIERS}
 
 @dataclass(frozen=True)
 class Barrel:
@@ -86,10 +105,8 @@ class Barrel:
     energy : area_lv - cos(theta) area_sl, in units of gamma r^2 [-]
     thickness : reduced maximal thickness n - 1 [-]
     has_inflection : whether the meridian has an inflection point (a n > 1) [bool]
-    projected_area : shadow of the liquid, fiber excluded, on a plane through the axis / r^2 [-]
-        (what a flow across the fiber sees). For theta > 90 deg the meridian overhangs the dry
-        fiber near the contact line; the shadow then follows the outer envelope, which ends at
-        the vertical tangent r^2 = -a n (phi_m), not at the contact line.
+    projected_area : shadow on a plane through the axis / r^2 [-]; a property computed on
+        first access (see :attr:`projected_area`), not a dataclass field.
     """
 
     n: object
@@ -103,7 +120,26 @@ class Barrel:
     energy: object
     thickness: object
     has_inflection: object
-    projected_area: object
+
+    @functools.cached_property
+    def projected_area(self):
+        """Shadow of the liquid, fiber excluded, on a plane through the axis / r^2 [-].
+
+        What a flow across the fiber sees. For theta > 90 deg the meridian overhangs the dry
+        fiber near the contact line; the shadow then follows the outer envelope, which ends
+        at the vertical tangent r^2 = -a n (phi_m), not at the contact line. Computed on
+        first access and kept: it costs about a quarter of the barrel itself, and it reuses
+        the barrel's F and J1 when the barrel came from this module. Float or array, like
+        the fields.
+        """
+        eps, theta_deg = np.broadcast_arrays(np.asarray(self.thickness, dtype=np.float64),
+                                             np.asarray(self.contact_angle, dtype=np.float64))
+        g = _geometry(eps.ravel(), np.deg2rad(theta_deg.ravel()))
+        # (F, J1) at phi_1 as _assemble left them; absent on a Barrel built by hand or by
+        # dataclasses.replace, whose fields may differ
+        core = self.__dict__.get("_core")
+        F, J1 = core if core is not None else _integrals(g)
+        return scalar_or_array((4.0 * _shadow_integral(g, F, J1)).reshape(eps.shape))
 
     def profile(self, num=200):
         """Meridian of the drop from one contact line to the other.
@@ -127,8 +163,7 @@ class Barrel:
         eps = np.asarray(self.thickness, dtype=np.float64)[..., None]
         theta = np.deg2rad(np.asarray(self.contact_angle, dtype=np.float64))[..., None]
         g = _geometry(eps, theta)
-        phi1 = np.arctan2(np.sqrt(g["s1sq"]), np.sqrt(g["x"]))
-        phi = phi1 * np.linspace(-1.0, 1.0, num)
+        phi = g["phi1"] * np.linspace(-1.0, 1.0, num)
         n, a, m = g["n"], g["a"], g["m"]
         r = n * np.sqrt(1.0 - m * np.sin(phi) ** 2)
         z = n * ellipeinc(phi, m) + a * ellipkinc(phi, m)
@@ -191,14 +226,22 @@ def from_volume(volume, contact_angle):
     Returns
     -------
     Barrel
-        The barrel whose volume equals ``volume`` to relative ``VOLUME_RTOL``.
+        The barrel whose volume equals ``volume`` to relative 2e-15, or, where the rounding
+        of V_R's own evaluation is larger (fat drops), to 6e-15 (``barrel._volume_root``).
+
+    Raises
+    ------
+    RuntimeError
+        If the root finder has not converged (it has not been seen to happen).
 
     Notes
     -----
     V_R grows monotonically with the apex radius at every contact angle (checked over
     theta in [0, 179.99] deg and n - 1 in [1e-10, 1e7] in the tests), so the barrel is unique.
-    The root is found in u = log(n - 1), where log V is close to linear (slope 2 for thin
-    drops, 3 for fat ones), by a bracketed, Illinois-modified secant iteration.
+    The root is found in u = log(n - 1), where log V is close to linear (slope 1 to 3), from
+    a tabulated first guess (built on the first call, ~30 ms) by a Halley step and cubic
+    Hermite steps with the analytic slope d log V / du: about two volume evaluations per
+    point (``barrel._volume_root``).
     """
     vol = check_range("volume", as_float_array("volume", volume), low=0.0, low_open=True)
     theta_deg = check_range(
@@ -206,8 +249,15 @@ def from_volume(volume, contact_angle):
         low=0.0, high=180.0, high_open=True, unit=" deg",
     )
     vol, theta_deg = np.broadcast_arrays(vol, theta_deg)
-    eps = _solve_thickness(vol.ravel(), np.deg2rad(theta_deg.ravel())).reshape(vol.shape)
-    return _barrel(eps, theta_deg)
+    theta_deg1 = theta_deg.ravel()
+    theta = np.deg2rad(theta_deg1)
+    eps, (F, J1, iv) = solve_thickness(vol.ravel(), theta, _volume_and_slope)
+    g = _geometry(eps, theta)
+    missing = np.isnan(F)  # the root finder needed no F, J1 where I_V came by quadrature
+    if missing.any():
+        F_q, J1_q = _integrals(g, missing)
+        F, J1 = np.where(missing, F_q, F), np.where(missing, J1_q, J1)
+    return _assemble(vol.shape, eps, theta_deg1, g, F, J1, iv)
 
 
 def inflection_limit(contact_angle):
@@ -250,190 +300,236 @@ def _check_inputs(name, size, contact_angle):
 def _geometry(eps, theta):
     """Carroll's parameters for thickness eps = n - 1 and angle theta [rad], cancellation-free."""
     n = 1.0 + eps
-    c = np.cos(theta)
-    omc = 2.0 * np.sin(0.5 * theta) ** 2  # 1 - cos theta
-    sin2 = np.sin(theta) ** 2
+    sh, ch = np.sin(0.5 * theta), np.cos(0.5 * theta)
+    omc = 2.0 * sh * sh  # 1 - cos theta
     nmc = eps + omc  # n - c
     npa = eps * (2.0 + eps) / nmc  # n + a = (n^2 - 1)/(n - c)
     nma = (eps * eps + 2.0 * n * omc) / nmc  # n - a = ((n-1)^2 + 2n(1-c))/(n - c)
+    c = (ch - sh) * (ch + sh)
     a = (c * eps - omc) / nmc  # (n c - 1)/(n - c)
+    s1sq = nmc / nma  # sin^2 phi_1
+    sin2 = 4.0 * (sh * ch) ** 2
+    x = sin2 / (nmc * nma)  # cos^2 phi_1
+    s1, c1 = np.sqrt(s1sq), np.sqrt(x)
     return {
-        "n": n, "c": c, "sin2": sin2, "nmc": nmc, "npa": npa, "nma": nma, "a": a,
+        "n": n, "c": c, "omc": omc, "sin2": sin2, "nmc": nmc, "npa": npa, "nma": nma, "a": a,
         "m": nma * npa / (n * n),  # k^2
-        "s1sq": nmc / nma,  # sin^2 phi_1
-        "x": sin2 / (nmc * nma),  # cos^2 phi_1
+        "kp": np.abs(a) / n,  # k' = sqrt(1 - k^2)
+        "s1sq": s1sq, "x": x, "s1": s1, "c1": c1, "phi1": np.arctan2(s1, c1),
     }
 
 
-def _integrals(g):
-    """F, J1, K1 at phi_1 from Carlson's forms."""
-    n, x = g["n"], g["x"]
-    y = 1.0 / (n * n)
-    s = np.sqrt(g["s1sq"])
-    F = s * elliprf(x, y, 1.0)
-    J1 = s * g["s1sq"] * elliprd(x, y, 1.0) / 3.0
-    return F, J1, F - J1
+def _integrals(g, where=None):
+    """F and J1 at phi_1 from Carlson's forms; given a mask ``where``, only there (NaN elsewhere)."""
+    if where is not None:
+        F, J1 = np.full(g["n"].shape, np.nan), np.full(g["n"].shape, np.nan)
+        idx = np.flatnonzero(where)
+        F[idx], J1[idx] = _integrals({k: g[k][idx] for k in ("n", "x", "s1", "s1sq")})
+        return F, J1
+    y = 1.0 / (g["n"] * g["n"])
+    F = g["s1"] * elliprf(g["x"], y, 1.0)
+    J1 = g["s1"] * g["s1sq"] * elliprd(g["x"], y, 1.0) / 3.0
+    return F, J1
 
 
-def _volume_integral(g, F, J1):
-    """I_V = int_0^phi1 (s1^2 - sin^2)(n - (n - a) sin^2)/Delta dphi."""
-    n, m, nma, s1sq = g["n"], g["m"], g["nma"], g["s1sq"]
-    out = np.empty(np.shape(m))
-    phi1 = np.arctan2(np.sqrt(s1sq), np.sqrt(g["x"]))
-    small = _bernstein_rho(phi1, m) >= GAUSS_MIN_RHO
-    big = ~small
-    if big.any():
-        # J2 = int sin^4/Delta from d/dphi(sin cos Delta) = 1 - 2(1+k^2) sin^2 + 3 k^2 sin^4
-        mb, Fb, Jb = m[big], F[big], J1[big]
-        sb = np.sqrt(s1sq[big])
-        tail = sb * np.sqrt(g["x"][big]) / n[big]  # sin cos Delta at phi_1, Delta = 1/n
-        J2 = (tail - Fb + 2.0 * (1.0 + mb) * Jb) / (3.0 * mb)
-        out[big] = n[big] * s1sq[big] * Fb - (2.0 * n[big] - g["c"][big]) * Jb + nma[big] * J2
-    if small.any():
-        ms, ns, nmas, s1s = m[small], n[small], nma[small], s1sq[small]
-        out[small] = _gauss_legendre(
-            phi1[small], lambda sin2: (s1s - sin2) * (ns - nmas * sin2) / np.sqrt(1.0 - ms * sin2))
+def _bernstein_rho(phi, g):
+    """Bernstein-ellipse radius, for [0, phi], of the integrands' singularity pi/2 + i arccosh(1/k).
+
+    With w that point mapped to [-1, 1], rho + 1/rho = |w - 1| + |w + 1|: no complex
+    arithmetic needed.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # arccosh(1/k) = log((1 + k')/k); m may exceed 1 by rounding when a ~ 0, the
+        # singularity is then on the real axis at pi/2
+        beta = np.maximum(np.log1p(g["kp"]) - 0.5 * np.log(g["m"]), 0.0)
+        re = np.pi / phi - 1.0
+        im2 = (2.0 * beta / phi) ** 2
+        total = np.sqrt((re - 1.0) ** 2 + im2) + np.sqrt((re + 1.0) ** 2 + im2)
+        return 0.5 * (total + np.sqrt(total * total - 4.0))
+
+
+def _gauss_legendre(upper, rho, integrand, *params):
+    """Elementwise int_0^upper integrand(sin^2 phi, *params) dphi by Gauss-Legendre.
+
+    ``rho`` is each point's Bernstein radius (all >= GAUSS_MIN_RHO); the node count per
+    point follows GAUSS_TIERS. ``integrand`` returns a tuple of values at the nodes; their
+    integrals come back as a tuple.
+    """
+    count = np.full(upper.shape, GAUSS_NODES)
+    for nodes in sorted(GAUSS_TIERS, reverse=True)[1:]:
+        # the best ellipse for the estimate: d/dr [phi (r - 1/r) - 2 N log r] = 0, or rho
+        r = np.minimum(rho, (nodes + np.sqrt(nodes * nodes - upper * upper)) / upper)
+        count[upper * (r - 1.0 / r) - 2.0 * nodes * np.log(r) <= GAUSS_LOG_ERR] = nodes
+    out = None
+    for nodes in GAUSS_TIERS:
+        idx = np.flatnonzero(count == nodes)
+        if idx.size == 0:
+            continue
+        half = 0.5 * upper[idx]
+        args = [p[idx] for p in params]
+        acc = None
+        for xi, wi in zip(*_GAUSS_RULES[nodes]):
+            val = integrand(np.sin(half * (1.0 + xi)) ** 2, *args)
+            acc = [wi * v for v in val] if acc is None else [u + wi * v for u, v in zip(acc, val)]
+        out = tuple(np.empty(upper.shape) for _ in acc) if out is None else out
+        for o, u in zip(out, acc):
+            o[idx] = half * u
     return out
 
 
-def _gauss_legendre(upper, integrand):
-    """int_0^upper integrand(sin^2 phi) dphi, GAUSS_NODES-point Gauss-Legendre, elementwise."""
-    half = 0.5 * upper
-    acc = np.zeros(np.shape(upper))
-    for xi, wi in zip(_GL_X, _GL_W):
-        acc += wi * integrand(np.sin(half * (1.0 + xi)) ** 2)
-    return half * acc
+def _derivatives(g):
+    """d/d eps at fixed theta of a, n - a, n + a, sin^2 phi_1 and m = k^2."""
+    n, a = g["n"], g["a"]
+    da = (g["c"] - a) / g["nmc"]
+    return {
+        "a": da, "nma": 1.0 - da, "npa": 1.0 + da,
+        "s1sq": g["x"] * (1.0 / g["nmc"] + (1.0 - da) / g["nma"]),  # = -d cos^2 phi_1
+        "m": -2.0 * a * (n * da - a) / n ** 3,  # m = 1 - a^2/n^2
+    }
 
 
-def _bernstein_rho(phi1, m):
-    """Bernstein-ellipse radius, for [0, phi1], of the singularity pi/2 + i arccosh(1/k)."""
-    with np.errstate(divide="ignore"):
-        # m may exceed 1 by rounding when a ~ 0; the singularity is then at pi/2
-        star = 0.5 * np.pi + 1j * np.arccosh(np.maximum(1.0 / np.sqrt(m), 1.0))
-    z = star / (0.5 * phi1) - 1.0
-    root = np.sqrt(z * z - 1.0)
-    return np.maximum(np.abs(z + root), np.abs(z - root))
+def _volume_integral(g, F, J1, slope=False, rho=None):
+    """I_V = int_0^phi1 (s1^2 - sin^2)(n - (n - a) sin^2)/Delta dphi, and d log V / d log eps.
+
+    Returns I_V, and with ``slope`` also the slope d log V / d log(n - 1) at fixed theta.
+    F and J1 are used only where the Bernstein radius ``rho`` of [0, phi_1] (computed if not
+    given) is below GAUSS_MIN_RHO; elsewhere they may be NaN.
+    """
+    n, m, nma, s1sq, c = g["n"], g["m"], g["nma"], g["s1sq"], g["c"]
+    d = _derivatives(g) if slope else None
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # J2 = int sin^4/Delta from d/dphi(sin cos Delta) = 1 - 2(1+k^2) sin^2 + 3 k^2 sin^4;
+        # (where m -> 0 this cancels, and the Gauss branch below replaces it)
+        J2 = (g["s1"] * g["c1"] / n - F + 2.0 * (1.0 + m) * J1) / (3.0 * m)
+        iv = n * s1sq * F - (2.0 * n - c) * J1 + nma * J2
+        if slope:
+            div = _volume_integral_derivative(g, d, F, J1, J2)
+    rho = _bernstein_rho(g["phi1"], g) if rho is None else rho
+    gauss = np.flatnonzero(rho >= GAUSS_MIN_RHO)
+    if gauss.size:
+        params = [q[gauss] for q in (s1sq, n, nma, m)]
+        if slope:
+            params += [d[k][gauss] for k in ("s1sq", "nma", "m")]
+        res = _gauss_legendre(g["phi1"][gauss], rho[gauss], _volume_integrands, *params)
+        iv[gauss] = res[0]
+        if slope:
+            div[gauss] = res[1]
+    if not slope:
+        return iv
+    eps = n - 1.0
+    dlog_prefactor = d["nma"] / nma + 2.0 * d["npa"] / g["npa"] - 1.0 / n
+    return iv, eps * (dlog_prefactor + div / iv)
 
 
-def _shadow_integral(g):
-    """I_S = int_0^phi_m (n Delta - 1)(n Delta + a/Delta) dphi, a quarter of the shadow area."""
-    n, a, m, nma, npa, c = g["n"], g["a"], g["m"], g["nma"], g["npa"], g["c"]
-    overhang = c < 0.0
-    # envelope end: vertical tangent, sin^2 = n/(n - a), cos^2 = -a/(n - a), where theta > 90
-    ssq = np.where(overhang, n / nma, g["s1sq"])
-    xsq = np.where(overhang, -a / nma, g["x"])
-    phim = np.arctan2(np.sqrt(ssq), np.sqrt(xsq))
-    s1sq = g["s1sq"]
-    out = np.empty(np.shape(m))
-    small = _bernstein_rho(phim, m) >= GAUSS_MIN_RHO
-    big = ~small
-    if big.any():
-        # n^2 int Delta^2 + a n phi - n E - a F, with int Delta^2 = phi - m (phi - sin cos)/2
-        nb, ab, mb, pb = n[big], a[big], m[big], phim[big]
-        sb, xb = np.sqrt(ssq[big]), xsq[big]
-        yb = 1.0 - mb * ssq[big]
-        Fb = sb * elliprf(xb, yb, 1.0)
-        Eb = Fb - mb * sb * ssq[big] * elliprd(xb, yb, 1.0) / 3.0
-        d2 = pb - 0.5 * mb * (pb - sb * np.sqrt(xb))
-        out[big] = nb * nb * d2 + ab * nb * pb - nb * Eb - ab * Fb
-    if small.any():
+def _volume_integrands(t, s1sq, n, nma, m, *deriv):
+    """I_V's integrand at t = sin^2 phi and, given d/d eps of (s1^2, n - a, m), its derivative."""
+    delta2 = 1.0 - m * t
+    rdelta = 1.0 / np.sqrt(delta2)
+    p = (s1sq - t) * (n - nma * t)
+    if not deriv:
+        return (p * rdelta,)
+    ds, dnma, dm = deriv
+    dp = ds * (n - nma * t) + (s1sq - t) * (1.0 - dnma * t) + 0.5 * dm * p * t / delta2
+    return p * rdelta, dp * rdelta
+
+
+def _volume_integral_derivative(g, d, F, J1, J2):
+    """d I_V / d eps at fixed theta, reduced to F, J1, J2 (the closed-form branch).
+
+    Differentiating under the integral (the integrand vanishes at phi_1) gives a part in
+    t^j/Delta and (m'/2) int P(t) t / Delta^3, P = (s1^2 - t)(n - (n - a) t). Dividing
+    P(t) t by 1 - m t leaves a quadratic over Delta plus R/Delta^3, and R m' is a multiple
+    of a^2 = n^2 (1 - m), so int 1/Delta^3 = (E - m sin cos/Delta)/(1 - m) enters without
+    its 1/(1 - m): the formula stays finite where k -> 1.
+    """
+    n, a, m, nma, npa, s1sq = g["n"], g["a"], g["m"], g["nma"], g["npa"], g["s1sq"]
+    E = F - m * J1
+    q2 = -nma / m
+    q1 = (n * a / npa + g["nmc"]) / m
+    q0 = n * a / (m * nma * npa ** 2)
+    return (d["s1sq"] * (n * F - nma * J1) + (s1sq * F - J1) - d["nma"] * (s1sq * J1 - J2)
+            + 0.5 * d["m"] * (q0 * F + q1 * J1 + q2 * J2)
+            + (n * d["a"] - a) * (E - m * n * g["s1"] * g["c1"]) / (m * nma * npa ** 2))
+
+
+def _shadow_integral(g, F, J1):
+    """I_S = int_0^phi_m (n Delta - 1)(n Delta + a/Delta) dphi, a quarter of the shadow area.
+
+    Where theta <= 90 deg the envelope ends at the contact line, phi_m = phi_1, and F, E
+    there are the barrel's own. Where theta > 90 deg it ends at the vertical tangent
+    r^2 = -a n, i.e. Delta^2 = k' = -a/n: the half-period point, where F = K/2 and
+    E = (E(k) + 1 - k')/2 need only the complete integrals.
+    """
+    n, a, m, nma, npa = g["n"], g["a"], g["m"], g["nma"], g["npa"]
+    phim, sm, cm = g["phi1"].copy(), g["s1"].copy(), g["c1"].copy()
+    Fm, Em = F.copy(), F - m * J1
+    over = np.flatnonzero(g["c"] < 0.0)
+    if over.size:
+        kp = g["kp"][over]
+        Fm[over] = 0.5 * ellipkm1(kp * kp)
+        Em[over] = 0.5 * (ellipe(1.0 - kp * kp) + 1.0 - kp)
+        sm[over], cm[over] = np.sqrt(1.0 / (1.0 + kp)), np.sqrt(kp / (1.0 + kp))
+        phim[over] = np.arctan2(sm[over], cm[over])
+    # n^2 int Delta^2 + a n phi - n E - a F, with int Delta^2 = phi - m (phi - sin cos)/2
+    d2 = phim - 0.5 * m * (phim - sm * cm)
+    out = n * n * d2 + a * n * phim - n * Em - a * Fm
+    rho = _bernstein_rho(phim, g)
+    gauss = np.flatnonzero(rho >= GAUSS_MIN_RHO)
+    if gauss.size:
         # positive factors: (n Delta - 1)(n Delta + a/Delta)
         #   = (n - a)(n + a)^2 (s1^2 - sin^2)(n - (n - a) sin^2) / (n Delta (n Delta + 1))
-        ns, ms, nmas, s1s = n[small], m[small], nma[small], s1sq[small]
-
-        def integrand(sin2):
-            nd = ns * np.sqrt(1.0 - ms * sin2)
-            return (s1s - sin2) * (ns - nmas * sin2) / (nd * (nd + 1.0))
-
-        out[small] = nmas * npa[small] ** 2 * _gauss_legendre(phim[small], integrand)
+        (quad,) = _gauss_legendre(phim[gauss], rho[gauss], _shadow_integrand,
+                                  *[q[gauss] for q in (g["s1sq"], n, nma, m)])
+        out[gauss] = nma[gauss] * npa[gauss] ** 2 * quad
     return out
 
 
-def _volume(eps, theta):
-    """Reduced volume for thickness eps and angle theta [rad] (1-d arrays)."""
-    g = _geometry(eps, theta)
-    F, J1, _ = _integrals(g)
-    return 2.0 * np.pi * g["nma"] * g["npa"] ** 2 / g["n"] * _volume_integral(g, F, J1)
+def _shadow_integrand(t, s1sq, n, nma, m):
+    """I_S's integrand over (n - a)(n + a)^2 at t = sin^2 phi, as a 1-tuple."""
+    nd = n * np.sqrt(1.0 - m * t)
+    return ((s1sq - t) * (n - nma * t) / (nd * (nd + 1.0)),)
 
 
 def _barrel(eps, theta_deg):
     """Assemble a Barrel from validated, broadcast arrays eps = n - 1 and theta [deg]."""
-    shape = eps.shape
     eps1, theta_deg1 = eps.ravel(), theta_deg.ravel()
     g = _geometry(eps1, np.deg2rad(theta_deg1))
-    F, J1, K1 = _integrals(g)
+    F, J1 = _integrals(g)
+    return _assemble(eps.shape, eps1, theta_deg1, g, F, J1, _volume_integral(g, F, J1))
+
+
+def _assemble(shape, eps, theta_deg, g, F, J1, iv):
+    """Barrel of ``shape`` from 1-d eps, theta [deg], their geometry, F, J1 and I_V."""
     n, a, npa, nmc = g["n"], g["a"], g["npa"], g["nmc"]
+    K1 = F - J1
     length = 2.0 * npa * (K1 + a * J1 / n)
-    area_lv = 4.0 * np.pi * npa * (n * K1 + a * a * J1 / n)
-    energy = 4.0 * np.pi * npa * (nmc * K1 - a * g["sin2"] * J1 / (n * nmc))
-    volume = 2.0 * np.pi * g["nma"] * npa ** 2 / n * _volume_integral(g, F, J1)
-    pressure = 2.0 * nmc / (eps1 * (2.0 + eps1))
     fields = {
-        "n": n, "a": a, "contact_angle": theta_deg1, "pressure": pressure,
-        "length": length, "volume": volume, "area_lv": area_lv,
-        "area_sl": 2.0 * np.pi * length, "energy": energy, "thickness": eps1,
+        "n": n, "a": a, "contact_angle": theta_deg,
+        "pressure": 2.0 * nmc / (eps * (2.0 + eps)),
+        "length": length,
+        "volume": _volume(g, iv),
+        "area_lv": 4.0 * np.pi * npa * (n * K1 + a * a * J1 / n),
+        "area_sl": 2.0 * np.pi * length,
+        "energy": 4.0 * np.pi * npa * (nmc * K1 - a * g["sin2"] * J1 / (n * nmc)),
+        "thickness": eps,
         "has_inflection": a * n > 1.0,
-        "projected_area": 4.0 * _shadow_integral(g),
     }
-    return Barrel(**{key: scalar_or_array(val.reshape(shape)) for key, val in fields.items()})
+    barrel = Barrel(**{key: scalar_or_array(val.reshape(shape)) for key, val in fields.items()})
+    object.__setattr__(barrel, "_core", (F, J1))  # for projected_area, if it is asked for
+    return barrel
 
 
-def _solve_thickness(vol, theta):
-    """Thickness eps with V(eps, theta) = vol, 1-d arrays, by bracketed Illinois secant in log eps."""
-    target = np.log(vol)
+def _volume(g, iv):
+    """V_R from the geometry and I_V."""
+    return 2.0 * np.pi * g["nma"] * g["npa"] ** 2 / g["n"] * iv
 
-    def f(idx):
-        return np.log(_volume(np.exp(u[idx]), theta[idx])) - target[idx]
 
-    # Bracket: V ~ C eps^2 for thin drops and ~ eps^3 for fat ones, so start from the
-    # fat-drop guess and step outwards by factors that keep the bracket tight.
-    u0 = np.log(np.maximum(np.cbrt(vol / 4.0), 1e-3))
-    lo = np.full_like(vol, np.nan)
-    hi = np.full_like(vol, np.nan)
-    flo = np.full_like(vol, np.nan)
-    fhi = np.full_like(vol, np.nan)
-    u = u0.copy()
-    step = np.full_like(vol, 2.0)
-    todo = np.arange(vol.size)
-    for _ in range(VOLUME_MAXITER):
-        if todo.size == 0:
-            break
-        fu = f(todo)
-        neg = fu < 0
-        lo[todo[neg]], flo[todo[neg]] = u[todo[neg]], fu[neg]
-        hi[todo[~neg]], fhi[todo[~neg]] = u[todo[~neg]], fu[~neg]
-        done = np.isfinite(lo[todo]) & np.isfinite(hi[todo])
-        move = todo[~done]
-        u[move] = np.where(np.isfinite(lo[move]), u[move] + step[move], u[move] - step[move])
-        step[move] *= 2.0
-        todo = move
-    if todo.size:
-        raise RuntimeError(f"from_volume could not bracket volume {vol[todo[0]]!r}")
-
-    # Illinois: regula falsi that halves the stale end's function value.
-    u = lo - flo * (hi - lo) / (fhi - flo)
-    side = np.zeros(vol.size, dtype=np.int8)
-    todo = np.arange(vol.size)
-    for _ in range(VOLUME_MAXITER):
-        fu = f(todo)
-        ok = (np.abs(fu) <= VOLUME_RTOL) | (hi[todo] - lo[todo] <= 4e-16 * np.abs(u[todo]))
-        t = todo[~ok]
-        fu = fu[~ok]
-        neg = fu < 0
-        tn, tp = t[neg], t[~neg]
-        lo[tn], flo[tn] = u[tn], fu[neg]
-        fhi[tn] = np.where(side[tn] == -1, 0.5 * fhi[tn], fhi[tn])
-        side[tn] = -1
-        hi[tp], fhi[tp] = u[tp], fu[~neg]
-        flo[tp] = np.where(side[tp] == 1, 0.5 * flo[tp], flo[tp])
-        side[tp] = 1
-        u[t] = lo[t] - flo[t] * (hi[t] - lo[t]) / (fhi[t] - flo[t])
-        todo = t
-        if todo.size == 0:
-            break
-    if todo.size:
-        raise RuntimeError(
-            f"from_volume did not converge for volume {vol[todo[0]]!r} "
-            f"within {VOLUME_MAXITER} iterations"
-        )
-    return np.exp(u)
+def _volume_and_slope(eps, theta, slope):
+    """V_R, d log V_R / d log eps (if ``slope``, else None) and (F, J1, I_V), for 1-d eps and
+    theta [rad]: what the root finder needs. F and J1 are NaN where I_V is by quadrature."""
+    g = _geometry(eps, theta)
+    rho = _bernstein_rho(g["phi1"], g)
+    F, J1 = _integrals(g, rho < GAUSS_MIN_RHO)
+    res = _volume_integral(g, F, J1, slope=slope, rho=rho)
+    iv, s = res if slope else (res, None)
+    return _volume(g, iv), s, (F, J1, iv)
