@@ -32,8 +32,8 @@ MAX_STEP = 10.0
 #: LOG_THICKNESS (first, last, count). 4 x 4-point Lagrange interpolation in it is good to
 #: ~1e-6 in u for theta above ~30 deg, ~1e-4 above 5 deg; towards theta = 0 thin drops
 #: depend on log theta, and take a few more iterations.
-LOG_VOLUME = (np.log(1e-10), np.log(1e12), 104)
-ANGLES = 46
+LOG_VOLUME = (np.log(1e-10), np.log(1e12), 150)
+ANGLES = 61
 MAX_ANGLE = 179.99
 LOG_THICKNESS = (np.log(1e-12), np.log(1e4), 185)
 
@@ -162,10 +162,12 @@ def first_guess(logv, theta, evaluate):
     q = theta / (np.deg2rad(MAX_ANGLE) / (nt - 1))
     i = np.clip(np.floor(p).astype(np.intp) - 1, 0, nl - 4)
     j = np.clip(np.floor(q).astype(np.intp) - 1, 0, nt - 4)
-    # interpolate in theta on the four rows around log V, then along log V with derivatives
+    # interpolate in theta on the four rows around log V, adding back each row's log-theta
+    # part, then along log V with derivatives
     wq = _lagrange4(q - j)
     flat, base = table.ravel(), i * nt + j
-    rows = [sum(w * flat[base + da * nt + db] for db, w in enumerate(wq)) for da in range(4)]
+    rows = [sum(w * flat[base + da * nt + db] for db, w in enumerate(wq))
+            + _log_theta_part(l0 + (i + da) * hl, theta) for da in range(4)]
     tp = p - i
     u = sum(w * r for w, r in zip(_lagrange4(tp), rows))
     u_l = sum(w * r for w, r in zip(_lagrange4_d1(tp), rows)) / hl
@@ -181,6 +183,17 @@ def first_guess(logv, theta, evaluate):
         u[high] = np.log(np.cbrt(3.0 * np.exp(logv[high]) / (4.0 * np.pi)) - 1.0)
     curv[low | high] = 0.0
     return u, curv
+
+
+def _log_theta_part(logv, theta):
+    """(1/2) log(theta + V_R/(2 pi^2)): what the table's columns leave to be added back.
+
+    Thin drops have u ~ (log V_R + log theta)/2 + const for theta >> n - 1 and
+    n - 1 ~ V_R/(2 pi^2) at theta = 0: along theta a log singularity that no polynomial
+    follows. The table holds u less this part, interpolates in theta at fixed log V_R, and
+    adds it back before interpolating along log V_R (where u itself is smooth).
+    """
+    return 0.5 * np.log(theta + np.exp(logv) / (2.0 * np.pi ** 2))
 
 
 def _lagrange4(t):
@@ -202,7 +215,7 @@ def _lagrange4_d2(t):
 
 @functools.lru_cache(maxsize=2)
 def guess_table(evaluate):
-    """u = log(n - 1) on the (LOG_VOLUME x ANGLES) grid, shape (LOG_VOLUME[2], ANGLES).
+    """u = log(n - 1), less _log_theta_part, on the (LOG_VOLUME x ANGLES) grid.
 
     Built once per ``evaluate`` from exact barrels on the LOG_THICKNESS grid, each angle's
     column inverted by cubic Hermite interpolation (V_R increases with n - 1; the slopes are
@@ -221,5 +234,6 @@ def guess_table(evaluate):
         h = lv[k + 1] - lv[k]
         t = (target - lv[k]) / h
         table[:, j] = ((1.0 + 2.0 * t) * (1.0 - t) ** 2 * u[k] + t * (1.0 - t) ** 2 * h / sl[k]
-                       + t * t * (3.0 - 2.0 * t) * u[k + 1] + t * t * (t - 1.0) * h / sl[k + 1])
+                       + t * t * (3.0 - 2.0 * t) * u[k + 1] + t * t * (t - 1.0) * h / sl[k + 1]
+                       - _log_theta_part(target, theta[j]))
     return table

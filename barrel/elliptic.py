@@ -312,7 +312,7 @@ def _geometry(eps, theta):
     x = sin2 / (nmc * nma)  # cos^2 phi_1
     s1, c1 = np.sqrt(s1sq), np.sqrt(x)
     return {
-        "n": n, "c": c, "omc": omc, "sin2": sin2, "nmc": nmc, "npa": npa, "nma": nma, "a": a,
+        "eps": eps, "n": n, "c": c, "omc": omc, "sin2": sin2, "nmc": nmc, "npa": npa, "nma": nma, "a": a,
         "m": nma * npa / (n * n),  # k^2
         "kp": np.abs(a) / n,  # k' = sqrt(1 - k^2)
         "s1sq": s1sq, "x": x, "s1": s1, "c1": c1, "phi1": np.arctan2(s1, c1),
@@ -379,11 +379,13 @@ def _gauss_legendre(upper, rho, integrand, *params):
 
 def _derivatives(g):
     """d/d eps at fixed theta of a, n - a, n + a, sin^2 phi_1 and m = k^2."""
-    n, a = g["n"], g["a"]
-    da = (g["c"] - a) / g["nmc"]
+    n, a, nmc, nma = g["n"], g["a"], g["nmc"], g["nma"]
+    # a' = (c - a)/(n - c) with c - a = sin^2 theta/(n - c), and (s^2)' = 2 (c - a)/(n - a)^2
+    # from s^2 = (n - c)/(n - a): both free of the cancellations of their textbook forms
+    da = g["sin2"] / (nmc * nmc)
     return {
         "a": da, "nma": 1.0 - da, "npa": 1.0 + da,
-        "s1sq": g["x"] * (1.0 / g["nmc"] + (1.0 - da) / g["nma"]),  # = -d cos^2 phi_1
+        "s1sq": 2.0 * g["sin2"] / (nmc * nma * nma),
         "m": -2.0 * a * (n * da - a) / n ** 3,  # m = 1 - a^2/n^2
     }
 
@@ -416,7 +418,7 @@ def _volume_integral(g, F, J1, slope=False, rho=None):
             div[gauss] = res[1]
     if not slope:
         return iv
-    eps = n - 1.0
+    eps = g["eps"]  # not n - 1, which has lost digits for thin drops
     dlog_prefactor = d["nma"] / nma + 2.0 * d["npa"] / g["npa"] - 1.0 / n
     return iv, eps * (dlog_prefactor + div / iv)
 
