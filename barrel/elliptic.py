@@ -48,9 +48,10 @@ differentiating under the integral sign (the integrand of I_V vanishes at phi_1)
     dI_V/d eps = int [(s^2)' (n - (n - a) t) + (s^2 - t)(1 - (n - a)' t)] / Delta
                  + (k^2)'/2 int (s^2 - t)(n - (n - a) t) t / Delta^3,        t = sin^2,
 
-which reduces to F, J1, J2 = int sin^4/Delta and int 1/Delta^3 = (E - k^2 s c n)/k'^2; the
-k'^2 = a^2/n^2 of that last term cancels against the a^2 in (k^2)' = -2 (a/n)(a/n)', so
-nothing is divided by 1 - k^2 (see ``_volume_integral_derivative``).
+which reduces to F, J1, J2 = int sin^4/Delta and int 1/Delta^3 = (E - k^2 s c n)/k'^2
+(c = cos phi_1 here, E = F - k^2 J1); the k'^2 = a^2/n^2 of that last term cancels against
+the a^2 in (k^2)' = -2 (a/n)(a/n)', so nothing is divided by 1 - k^2
+(``_volume_integral_derivative``). Where I_V is by quadrature, so is its derivative.
 
 References
 ----------
@@ -84,6 +85,7 @@ GAUSS_NODES = 20
 GAUSS_TIERS = (20, 14, 10, 7, 5)
 GAUSS_LOG_ERR = -2.0 * GAUSS_NODES * np.log(GAUSS_MIN_RHO)
 _GAUSS_RULES = {n: np.polynomial.legendre.leggauss(n) for n in GAUSS_TIERS}
+
 
 @dataclass(frozen=True)
 class Barrel:
@@ -355,11 +357,7 @@ def _gauss_legendre(upper, rho, integrand, *params):
     point follows GAUSS_TIERS. ``integrand`` returns a tuple of values at the nodes; their
     integrals come back as a tuple.
     """
-    count = np.full(upper.shape, GAUSS_NODES)
-    for nodes in sorted(GAUSS_TIERS, reverse=True)[1:]:
-        # the best ellipse for the estimate: d/dr [phi (r - 1/r) - 2 N log r] = 0, or rho
-        r = np.minimum(rho, (nodes + np.sqrt(nodes * nodes - upper * upper)) / upper)
-        count[upper * (r - 1.0 / r) - 2.0 * nodes * np.log(r) <= GAUSS_LOG_ERR] = nodes
+    count = _gauss_node_count(upper, rho)
     out = None
     for nodes in GAUSS_TIERS:
         idx = np.flatnonzero(count == nodes)
@@ -375,6 +373,16 @@ def _gauss_legendre(upper, rho, integrand, *params):
         for o, u in zip(out, acc):
             o[idx] = half * u
     return out
+
+
+def _gauss_node_count(upper, rho):
+    """Nodes of GAUSS_TIERS per point of [0, upper] with Bernstein radius rho (>= GAUSS_MIN_RHO)."""
+    count = np.full(upper.shape, GAUSS_NODES)
+    for nodes in sorted(GAUSS_TIERS, reverse=True)[1:]:
+        # the best ellipse for the estimate: d/dr [phi (r - 1/r) - 2 N log r] = 0, or rho
+        r = np.minimum(rho, (nodes + np.sqrt(nodes * nodes - upper * upper)) / upper)
+        count[upper * (r - 1.0 / r) - 2.0 * nodes * np.log(r) <= GAUSS_LOG_ERR] = nodes
+    return count
 
 
 def _derivatives(g):

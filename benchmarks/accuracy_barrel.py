@@ -10,9 +10,10 @@ import sys
 
 import numpy as np
 
-import barrel
-
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+# the checkout's packages, not an installed copy, when run as a script; and the reference
+here = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.join(here, ".."), os.path.join(here, "..", "tests")]
+import barrel  # noqa: E402
 from reference import barrel_reference  # noqa: E402
 
 QUANTITIES = ("length", "volume", "area_lv", "area_sl", "energy", "projected_area")
