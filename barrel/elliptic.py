@@ -130,7 +130,7 @@ class Barrel:
         What a flow across the fiber sees. For theta > 90 deg the meridian overhangs the dry
         fiber near the contact line; the shadow then follows the outer envelope, which ends
         at the vertical tangent r^2 = -a n (phi_m), not at the contact line. Computed on
-        first access and kept: it costs about a quarter of the barrel itself, and it reuses
+        first access and kept: it costs 0.3-0.4 of the barrel itself, and it reuses
         the barrel's F and J1 when the barrel came from this module. Float or array, like
         the fields.
         """

@@ -27,8 +27,11 @@ import barrel  # noqa: E402
 from barrel import _volume_root, elliptic  # noqa: E402
 
 
-def round_robin(fns, repeat):
-    """{name: (median time [s], median of time / first fn's time)}, timed in turn each repeat."""
+def round_robin(fns, repeat, rest=None):
+    """{name: (median time [s], median of time / first fn's time)}, timed in turn each repeat.
+
+    ``rest`` = (name, total, parts) adds ``name``: total's time less the parts', per repeat.
+    """
     for fn in fns.values():
         fn()  # warm caches, build the guess table, page in the arrays
     times = {name: [] for name in fns}
@@ -37,9 +40,12 @@ def round_robin(fns, repeat):
             t0 = time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - t0)
-    base = np.array(next(iter(times.values())))
-    return {name: (float(np.median(t)), float(np.median(np.array(t) / base)))
-            for name, t in times.items()}
+    times = {name: np.array(t) for name, t in times.items()}
+    if rest is not None:
+        name, total, parts = rest
+        times[name] = times[total] - sum(times[p] for p in parts)
+    base = next(iter(times.values()))
+    return {name: (float(np.median(t)), float(np.median(t / base))) for name, t in times.items()}
 
 
 def primitive_pass(n, theta_deg):
@@ -56,6 +62,7 @@ def apex_rows(repeat, rng):
     g = elliptic._geometry(eps, th)
     F, J1 = elliptic._integrals(g)
     b = barrel.from_apex(n, theta)
+    parts = ("  geometry", "  Carlson R_F, R_D", "  volume integral")
     res = round_robin({
         "primitive": primitive_pass(n, theta),
         "from_apex": lambda: barrel.from_apex(n, theta),
@@ -63,11 +70,7 @@ def apex_rows(repeat, rng):
         "  Carlson R_F, R_D": lambda: elliptic._integrals(g),
         "  volume integral": lambda: elliptic._volume_integral(g, F, J1),
         "projected_area, when read": lambda: type(b).projected_area.func(b),
-    }, repeat)
-    parts = ("  geometry", "  Carlson R_F, R_D", "  volume integral")
-    t, r = res["from_apex"]
-    res["  rest (checks, assembly)"] = (t - sum(res[p][0] for p in parts),
-                                        r - sum(res[p][1] for p in parts))
+    }, repeat, rest=("  rest (checks, assembly)", "from_apex", parts))
     order = ["from_apex", *parts, "  rest (checks, assembly)", "projected_area, when read"]
     return n.size, res["primitive"][0], [(k, *res[k]) for k in order]
 
@@ -83,21 +86,21 @@ def volume_rows(repeat, rng):
         "from_volume": lambda: barrel.from_volume(vol, theta_deg),
         "  first guess": lambda: _volume_root.first_guess(np.log(vol), theta, evaluate),
         "  root finder": lambda: _volume_root.solve_thickness(vol, theta, evaluate),
-    }, repeat)
-    t, r = res["from_volume"]
-    res["  rest (checks, assembly)"] = (t - res["  root finder"][0], r - res["  root finder"][1])
+    }, repeat, rest=("  rest (checks, assembly)", "from_volume", ("  root finder",)))
     order = ["from_volume", "  first guess", "  root finder", "  rest (checks, assembly)"]
 
     count = []
 
     def counting(eps, th, slope):
-        count.append(eps.size)
+        count.append((eps.size, slope))
         return evaluate(eps, th, slope)
 
     _volume_root.guess_table(counting)  # its own table: count the solve's evaluations only
     count.clear()
     _volume_root.solve_thickness(vol, theta, counting)
-    return vol.size, res["primitive"][0], [(k, *res[k]) for k in order], sum(count) / vol.size
+    per_point = sum(size for size, _ in count) / vol.size
+    with_slope = sum(size for size, slope in count if slope) / vol.size
+    return vol.size, res["primitive"][0], [(k, *res[k]) for k in order], per_point, with_slope
 
 
 def main():
@@ -118,8 +121,8 @@ def main():
         for name, t, r in rows:
             rate = f"{size / t:>10.3g}" if not name.startswith(" ") else f"{'':>10}"
             print(f"{name:<28} {size:>8.0e} {t:>9.3f} {rate} {r:>6.2f}")
-    print(f"\nfrom_volume: {vol[3]:.2f} volume evaluations per point "
-          f"(each about one R_F + R_D pass with the volume integral and its slope)")
+    print(f"\nfrom_volume: {vol[3]:.2f} volume evaluations per point, {vol[4]:.2f} with the "
+          f"slope; the root finder's time includes the first guess")
 
 
 if __name__ == "__main__":
