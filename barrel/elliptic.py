@@ -48,10 +48,11 @@ differentiating under the integral sign (the integrand of I_V vanishes at phi_1)
     dI_V/d eps = int [(s^2)' (n - (n - a) t) + (s^2 - t)(1 - (n - a)' t)] / Delta
                  + (k^2)'/2 int (s^2 - t)(n - (n - a) t) t / Delta^3,        t = sin^2,
 
-which reduces to F, J1, J2 = int sin^4/Delta and int 1/Delta^3 = (E - k^2 s c n)/k'^2
-(c = cos phi_1 here, E = F - k^2 J1); the k'^2 = a^2/n^2 of that last term cancels against
-the a^2 in (k^2)' = -2 (a/n)(a/n)', so nothing is divided by 1 - k^2
-(``_volume_integral_derivative``). Where I_V is by quadrature, so is its derivative.
+which reduces to F, J1, J2 = int sin^4/Delta and
+int 1/Delta^3 = (E - k^2 n sin phi_1 cos phi_1)/k'^2 (E = F - k^2 J1); the k'^2 = a^2/n^2
+of that last term cancels against the a^2 in (k^2)' = -2 (a/n)(a/n)', so nothing is divided
+by 1 - k^2 (``_volume_integral_derivative``). Where I_V is by quadrature, so is its
+derivative.
 
 References
 ----------
@@ -314,7 +315,8 @@ def _geometry(eps, theta):
     x = sin2 / (nmc * nma)  # cos^2 phi_1
     s1, c1 = np.sqrt(s1sq), np.sqrt(x)
     return {
-        "eps": eps, "n": n, "c": c, "omc": omc, "sin2": sin2, "nmc": nmc, "npa": npa, "nma": nma, "a": a,
+        "eps": eps, "n": n, "c": c, "omc": omc, "sin2": sin2,
+        "nmc": nmc, "npa": npa, "nma": nma, "a": a,
         "m": nma * npa / (n * n),  # k^2
         "kp": np.abs(a) / n,  # k' = sqrt(1 - k^2)
         "s1sq": s1sq, "x": x, "s1": s1, "c1": c1, "phi1": np.arctan2(s1, c1),
@@ -322,7 +324,7 @@ def _geometry(eps, theta):
 
 
 def _integrals(g, where=None):
-    """F and J1 at phi_1 from Carlson's forms; given a mask ``where``, only there (NaN elsewhere)."""
+    """F and J1 at phi_1 from Carlson's forms; given a mask ``where``, only there (else NaN)."""
     if where is not None:
         F, J1 = np.full(g["n"].shape, np.nan), np.full(g["n"].shape, np.nan)
         idx = np.flatnonzero(where)
