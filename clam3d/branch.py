@@ -24,12 +24,11 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.sparse.linalg import splu
 
 from .energy import Energy
 from .mesh import Mesh
 from .meshsolve import solve_mesh
-from .newton import displace, frame, reduced_gradient, reduced_hessian
+from .newton import displace, factor, frame, reduced_gradient, reduced_hessian
 from .scene import Scene
 from .stability import stability_frame
 
@@ -48,10 +47,12 @@ MIN_STEP_FRACTION = 1.0 / 64.0
 #: The predictor moves no vertex by more than this many local edge lengths; a longer tangent
 #: step is shortened (near a fold the tangent grows without bound). Farther, a free vertex next
 #: to the contact line can land inside the fiber (measured: 0.56 h gave a residual of 1e3).
-PREDICTOR_CAP = 0.25
+PREDICTOR_CAP = 0.5
 PREDICTOR_HALVINGS = 10
 #: An eigenvalue below -STABILITY_TOL [gamma / r^2] counts as negative (clam3d.stability).
 STABILITY_TOL = 1e-3
+#: States whose meshes a branch keeps at its end (Branch.tail).
+TAIL_MESHES = 8
 #: Wall-time budget of one corrector solve [s].
 STATE_TIME = 120.0
 #: KKT residual of the states [gamma / r]: energies move by O(residual^2), eigenvalues by
@@ -93,6 +94,9 @@ class Branch:
     wall_time : float [s]
     last_mesh : clam3d.mesh.Mesh or None
         The last converged state's mesh (always kept: the start of further work on the end).
+    tail : tuple of (float, clam3d.Equilibrium, clam3d.mesh.Mesh)
+        The last TAIL_MESHES states with their meshes (to restart near the end at another
+        resolution).
     failed_state : clam3d.Equilibrium or None
         The first state past the end when it was a solve that converged to something else
         (a topological change, a sign change of the lowest eigenvalue).
@@ -110,6 +114,7 @@ class Branch:
     wall_time: float = 0.0
     last_mesh: Mesh = field(default=None, repr=False)
     failed_state: object = field(default=None, repr=False)
+    tail: tuple = field(default=(), repr=False)
 
     def to_frame(self):
         """One row per state: parameter, energy and its error, pressure, wetted length,
@@ -186,7 +191,7 @@ def tangent(mesh, energy, pressure, parameter, contact_angle):
     """
     dirs, conormal, areas = frame(mesh)
     g, b, grad3 = reduced_gradient(mesh, energy, pressure, dirs, conormal)
-    lu = splu(reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3))
+    lu = factor(reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3))
     dv = 0.0
     if parameter == "volume":
         dg = np.zeros_like(g)
@@ -337,6 +342,7 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
     energy = energy_of(scene)
     mesh = Mesh.from_faces(start.vertices, start.faces)
     states, values = [_keep(start, keep_meshes)], [origin]
+    tail = [(origin, start, mesh)]
     current, value = start, origin
     first = (FIRST_STEP[parameter] if step is None else float(step))
     if not first > 0.0:
@@ -361,6 +367,7 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
         verdict = _judge(scene, current, eq)
         if verdict == "ok":
             mesh = Mesh.from_faces(eq.vertices, eq.faces)
+            tail = (tail + [(target, eq, mesh)])[-TAIL_MESHES:]
             states.append(_keep(eq, keep_meshes))
             values.append(target)
             current, value = eq, target
@@ -386,7 +393,7 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
                           f"like the square root of the distance ({reason})")
     return Branch(scene, parameter, tuple(values), tuple(states), end, reason, bracket,
                   sizing=sizing, solves=solves, wall_time=time.perf_counter() - t0,
-                  last_mesh=mesh, failed_state=failed_state)
+                  last_mesh=mesh, failed_state=failed_state, tail=tuple(tail))
 
 
 def _correct(scene, guess, sizing, calibration, upkeep):
@@ -483,10 +490,14 @@ def pressure_states(branch, count=3, step=None):
     from .newton import closed_terms, minimise
     from .stability import stability
 
-    if branch.parameter != "volume" or branch.last_mesh is None or len(branch.states) < 2:
+    if branch.parameter != "volume" or branch.last_mesh is None or not branch.states:
         return []
-    last, before = branch.states[-1], branch.states[-2]
-    p_step = (last.pressure - before.pressure) if step is None else step
+    last = branch.states[-1]
+    if step is None:
+        if len(branch.states) < 2:
+            return []
+        step = last.pressure - branch.states[-2].pressure
+    p_step = step
     energy = energy_of(branch.scene.with_volume(branch.values[-1]))
     mesh, out = branch.last_mesh, []
     p = last.pressure

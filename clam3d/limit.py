@@ -31,6 +31,7 @@ from scipy.optimize import brentq
 import barrel
 
 from . import branch as br
+from . import levels as lv
 from .mesh import Mesh, subdivide
 from .meshsolve import solve_mesh
 from .scene import Scene
@@ -130,8 +131,9 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, accuracy=
     tolerance : float
         Relative tolerance of the located end (default 0.5 %), in (0, 0.2].
     accuracy : float
-        Relative energy accuracy of the start solve, whose finest level is the working
-        resolution (default 1e-2; the end is located again at half that edge length).
+        Relative energy accuracy whose solve plan's first level is the working resolution
+        (clam3d.levels.plan: the coarsest level that resolves the drop); the end is located
+        there and again at half that edge length.
     method : str
         "auto": exact where it exists (a barrel at Bo = 0, in volume or contact angle), else
         the mesh; "mesh": always the mesh (to check the exact limit).
@@ -212,7 +214,10 @@ def _rollup_angle(volume):
 
 def _mesh_limit(scene, parameter, direction, bound, tolerance, accuracy, step, max_solves,
                 max_time, t0):
-    branch = br.follow(scene, parameter, bound, step=step, accuracy=accuracy,
+    # the branch runs on the coarsest level a solve of the scene would start from; the end
+    # is located there and on that mesh subdivided once
+    working = lv.plan(scene, accuracy=accuracy).first
+    branch = br.follow(scene, parameter, bound, step=step, edge_length=working,
                        max_solves=max_solves, max_time=max_time)
     solves = branch.solves
     if branch.end in ("reached",):
@@ -224,17 +229,22 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, accuracy, step, m
                      branch.reason, branch=branch, solves=solves,
                      wall_time=time.perf_counter() - t0)
     kind = branch.end
-    located = []
-    for level in (0, 1):
-        near = _near_end(branch, kind, level)
-        loc = _locate(scene, parameter, kind, near, tolerance,
-                      deadline=t0 + max_time, max_solves=max(4, max_solves - solves))
-        solves += loc["solves"]
-        located.append(loc)
+    deadline = t0 + max_time
+    coarse = _locate(scene, parameter, kind, _near_end(branch), tolerance, deadline,
+                     max(4, max_solves - solves))
+    solves += coarse["solves"]
+    near = _finer(scene, parameter, kind, branch, coarse, max(4, max_solves - solves))
+    solves += near.solves
+    fine = _locate(scene, parameter, kind, near, tolerance, deadline,
+                   max(4, max_solves - solves))
+    solves += fine["solves"]
+    located = [coarse, fine]
     coarse, fine = located
     evidence = dict(fine["evidence"])
     if kind == "fold":
-        evidence["pressure_states"] = br.pressure_states(fine["branch"], FOLD_EVIDENCE_STATES)
+        evidence["pressure_states"] = br.pressure_states(
+            fine["branch"], FOLD_EVIDENCE_STATES,
+            step=_pressure_step(branch, fine["branch"]))
     values = [loc["value"] for loc in located]
     converged = all(loc["converged"] for loc in located)
     if all(math.isfinite(v) for v in values):
@@ -273,7 +283,8 @@ def _fold_confirmed(past, last):
 @dataclass
 class _Near:
     """The states around an end at one resolution: the last state on the branch (value,
-    Equilibrium, mesh) and the first value past the end (with its state when one converged)."""
+    Equilibrium, mesh), the first value past the end (with its state when one converged),
+    the states known on the branch side, and the solves spent finding them."""
 
     sizing: object
     value: float
@@ -282,24 +293,61 @@ class _Near:
     past: float
     past_state: object
     history: list
+    solves: int = 0
 
 
-def _near_end(branch, kind, level):
-    """The bracket of the branch's end, at its resolution (level 0) or on its last mesh
-    subdivided once (level 1, converged again at half the edge length)."""
-    value, state, mesh = branch.values[-1], branch.states[-1], branch.last_mesh
-    history = list(zip(branch.values, branch.states))
-    sizing = branch.sizing
-    if level == 1:
-        sizing = sizing.scaled(0.5)
-        scene = br.with_value(branch.scene, branch.parameter, value)
-        state = solve_mesh(scene, edge_length=sizing, initial=subdivide(mesh), tol=br.STATE_TOL,
-                           upkeep=0, max_time=br.STATE_TIME)
-        mesh = Mesh.from_faces(state.vertices, state.faces)
-        history = [(value, state)]
-    past = branch.bracket[1]
-    return _Near(sizing, value, state, mesh, past, branch.failed_state if level == 0 else None,
-                 history)
+def _near_end(branch):
+    """The bracket of the branch's end at its own resolution."""
+    return _Near(branch.sizing, branch.values[-1], branch.states[-1], branch.last_mesh,
+                 branch.bracket[1], branch.failed_state,
+                 list(zip(branch.values, branch.states)))
+
+
+#: Tries, stepping back (or on) by the bracket's width doubled each time, to re-establish a
+#: bracket on the finer level (the end moves with the resolution by O(h^2)).
+REBRACKET_TRIES = 6
+
+
+def _finer(scene, parameter, kind, branch, coarse, max_solves):
+    """The end on the finer level (meshes subdivided once): a short branch at h / 2 from a
+    state behind the coarse end, followed to its own end. The start is the latest state of
+    the coarse branch's tail, at least one coarse bracket width behind the end, whose mesh
+    subdivided and converged again lies on the stable side (for a fold or a crossing: the
+    lowest eigenvalue positive). Returns the _Near of that end."""
+    sizing = branch.sizing.scaled(0.5)
+    good, bad = coarse["bracket"]
+    width = max(abs(bad - good), 0.01 * abs(good))
+    toward_end = math.copysign(1.0, bad - good)
+    solves, start, origin = 0, None, good
+    candidates = [(v, eq, m) for v, eq, m in reversed(branch.tail)
+                  if (good - v) * toward_end >= width]
+    for value, _, mesh in candidates[:REBRACKET_TRIES]:
+        eq = solve_mesh(br.with_value(scene, parameter, value), edge_length=sizing,
+                        initial=subdivide(mesh), tol=br.STATE_TOL, upkeep=0,
+                        max_time=br.STATE_TIME)
+        solves += 1
+        if _side(scene, kind, eq) > 0 and (kind == "topological change" or _lowest(eq) > 0.0):
+            start, origin = eq, value
+            break
+    if start is None:
+        return _Near(sizing, good, coarse["last"], coarse["mesh"], bad, None, [], solves)
+    far = bad + toward_end * 4.0 * width
+    fine = br.follow(br.with_value(scene, parameter, origin), parameter, far, start=start,
+                     step=(width / abs(origin)) if br.RELATIVE[parameter] else width,
+                     max_solves=max(4, max_solves - solves))
+    solves += fine.solves - 1
+    past = fine.bracket[1] if fine.bracket is not None else far
+    return _Near(sizing, fine.values[-1], fine.states[-1], fine.last_mesh, past,
+                 fine.failed_state, list(zip(fine.values, fine.states)), solves)
+
+
+def _pressure_step(branch, fine_branch):
+    """Pressure change per step to continue round a fold: the last pressure step of the
+    coarse branch (the finer branch may hold one state only)."""
+    states = branch.states
+    if len(states) < 2:
+        return None
+    return states[-1].pressure - states[-2].pressure
 
 
 @dataclass(frozen=True)
@@ -396,9 +444,10 @@ def refine_end(evaluate, kind, good, bad, *, lowest_good=math.nan, lowest_bad=ma
 def fold_from_eigenvalues(history, good, bad, points=4):
     """Where the lowest eigenvalue of a branch goes to zero like sqrt(v* - v): the zero v* of
     a straight line fitted to lambda^2 on the ``points`` states nearest the bracket's good end
-    (lambda > 0 only). NaN with fewer than three such states or a zero farther than one bracket
-    width outside the bracket (the states are not yet close enough to the fold)."""
-    pts = sorted(((float(v), float(lam)) for v, lam in history if lam > 0.0),
+    (either side of the fold: states on its unstable side have lambda = -sqrt(...), the same
+    square). NaN with fewer than three such states or a zero farther than one bracket width
+    outside the bracket (the states are not yet close enough to the fold)."""
+    pts = sorted(((float(v), float(lam)) for v, lam in history if math.isfinite(lam)),
                  key=lambda p: abs(p[0] - good))[:points]
     if len(pts) < 3:
         return math.nan
@@ -447,8 +496,8 @@ def _locate(scene, parameter, kind, near, tolerance, deadline, max_solves):
     return {"value": found.value, "halfwidth": found.halfwidth,
             "bracket": (found.good, found.bad), "solves": found.evaluations,
             "converged": abs(found.bad - found.good) <= tolerance * abs(found.good),
-            "last": latest["state"], "edge_length": near.sizing.h, "evidence": evidence,
-            "branch": branch_like}
+            "last": latest["state"], "mesh": latest["mesh"], "edge_length": near.sizing.h,
+            "evidence": evidence, "branch": branch_like}
 
 
 def _side(scene, kind, eq):
@@ -459,6 +508,8 @@ def _side(scene, kind, eq):
         if verdict != "ok":
             return 0
         return 1 if _lowest(eq) > 0.0 else -1
+    # a fold or a topological change: the state exists (a converged state with a negative
+    # lowest eigenvalue lies on the unstable side of a fold, at a volume that still has one)
     return 1 if verdict == "ok" else -1
 
 

@@ -42,10 +42,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import LinearOperator, eigsh, splu
+from scipy.sparse.linalg import LinearOperator, eigsh
 
 from . import _kernels
-from .newton import frame, reduced_gradient, reduced_hessian
+from .newton import factor, frame, reduced_gradient, reduced_hessian
 
 #: Eigenvalues computed by default.
 DEFAULT_COUNT = 6
@@ -152,7 +152,7 @@ def stability_frame(mesh, carry=True):
         adj = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
         adj = (adj + adj.T).tocsr()
         lap = (sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj).tocsr()
-        lu = splu(lap[free][:, free].tocsc())
+        lu = factor(lap[free][:, free])
         tau[free] = lu.solve(-(lap[free][:, c] @ tau[c]))
     tau -= np.einsum("ij,ij->i", tau, normals)[:, None] * normals
     out = normals + tau
@@ -222,7 +222,7 @@ def stability(mesh, energy, pressure, count=DEFAULT_COUNT, tol=STABLE_TOL, carry
         kept, _ = _dense(dense, areas, np.column_stack([volume, images]), count)
     else:
         mass = sp.diags(areas, format="csc")
-        lu = splu(sp.bmat([[h - SIGMA * mass, sp.csc_matrix(volume)],
+        lu = factor(sp.bmat([[h - SIGMA * mass, sp.csc_matrix(volume)],
                            [sp.csc_matrix(volume.T), None]], format="csc"))
 
         def solve(rhs):  # (H - sigma M)^-1 on the volume-preserving space
