@@ -53,6 +53,9 @@ PREDICTOR_HALVINGS = 10
 STABILITY_TOL = 1e-3
 #: States whose meshes a branch keeps at its end (Branch.tail).
 TAIL_MESHES = 8
+#: Newton steps allowed a corrector: a warm start converges in 3 to 10; one that has not
+#: by then is past an end (near a fold a failing corrector otherwise runs ~55 steps).
+STATE_NEWTON_STEPS = 25
 #: Wall-time budget of one corrector solve [s].
 STATE_TIME = 120.0
 #: KKT residual of the states [gamma / r]: energies move by O(residual^2), eigenvalues by
@@ -349,6 +352,7 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
         raise ValueError(f"step must be > 0, got {step}")
     size = first
     end, reason, bracket, failed_state = None, "", None, None
+    retrying = False
     while end is None:
         if solves >= max_solves or time.perf_counter() - t0 > max_time:
             end, reason = "failed", (f"budget exhausted ({solves} solves, "
@@ -361,11 +365,14 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
         guess, taken = predict(current, mesh, energy_of(with_value(scene, parameter, value)),
                                parameter, delta, sizing)
         target = value + taken
-        upkeep = len(states) % UPKEEP_EVERY == 0 or size < first
+        # upkeep perturbs the mesh along every mode, the soft one near a fold too: only on
+        # a branch moving at full steps, never on a retry
+        upkeep = len(states) % UPKEEP_EVERY == 0 and not retrying
         eq = _correct(with_value(scene, parameter, target), guess, sizing, calibration, upkeep)
         solves += 1
         verdict = _judge(scene, current, eq)
         if verdict == "ok":
+            retrying = False
             mesh = Mesh.from_faces(eq.vertices, eq.faces)
             tail = (tail + [(target, eq, mesh)])[-TAIL_MESHES:]
             states.append(_keep(eq, keep_meshes))
@@ -382,7 +389,10 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
             end, bracket, failed_state = verdict, (value, target), eq
             reason = _end_reason(verdict, parameter, value, target, eq)
             break
-        size *= 0.5  # the corrector failed: a shorter step
+        # the corrector failed: half the step actually taken (the predictor may have
+        # shortened it already)
+        size = 0.5 * min(size, abs(taken) / abs(value) if RELATIVE[parameter] else abs(taken))
+        retrying = True
         if size < MIN_STEP_FRACTION * first:
             end, bracket = _no_solution(states, values, parameter, value, target)
             reason = (f"no {scene.shape} converged beyond {parameter} = {value:.6g} "
@@ -400,7 +410,7 @@ def _correct(scene, guess, sizing, calibration, upkeep):
     """Converge a predicted state at the working resolution; its energy error from the start's
     a-posteriori estimate (the same relative error, ``calibration``)."""
     eq = solve_mesh(scene, edge_length=sizing, initial=guess, max_time=STATE_TIME,
-                    tol=STATE_TOL, upkeep=1 if upkeep else 0)
+                    tol=STATE_TOL, upkeep=1 if upkeep else 0, max_newton_steps=STATE_NEWTON_STEPS)
     if math.isfinite(calibration):
         est = replace(eq.estimates, energy_error=calibration * abs(eq.energy),
                       method=f"single level at the branch's resolution; relative error "
