@@ -1,0 +1,535 @@
+"""Carroll's exact meridian fitted to a measured outline of a barrel: contact angle and volume.
+
+A photograph of a drop on a fiber, seen from the side, gives outline points (z, r): z along the
+fiber, r from its axis (negative on the far side of the axis, e.g. the lower edge of the image),
+in any unit (pixels, metres). The model silhouette is the barrel's meridian between the contact
+lines, continued by the bare fiber r = R beyond them. Its parameters are the contact angle theta,
+the thickness t = n - 1 (fitted as ln t), the axial position z0 of the apex plane and, unless
+given, the fiber radius R (fitted as ln R). A point's residual is its signed geometric distance to
+the silhouette (positive outside the liquid), divided by its measurement error sigma when given.
+
+The meridian in Carroll's angle phi (``barrel.elliptic``), k^2 = m = 1 - a^2/n^2::
+
+    r(phi) = n Delta,  z(phi) = n E(phi|m) + a F(phi|m),  Delta = sqrt(1 - m sin^2 phi),
+    |phi| <= phi_1,   sin^2 phi_1 = (n - c)/(n - a),  cos^2 phi_1 = sin^2 theta / ((n - c)(n - a))
+
+Each point's foot on the meridian starts at the nearest of FOOT_NODES nodes uniform in phi and is
+refined by Newton steps on the curve's second-order Taylor model about that node, then evaluated
+exactly; the distance is stationary in the foot, so the model's error enters only squared.
+The Jacobian comes from the envelope theorem: the derivative of a distance is minus the unit
+vector from the foot to the point, dotted with the foot's velocity at fixed phi / phi_1.
+
+Fitting runs in three stages: a robust fit (scipy ``least_squares``, ``soft_l1`` loss), points
+farther than OUTLIER_CUT robust standard deviations (1.4826 median |residual|) are set aside, then
+plain least squares on the rest, repeated while that set changes (at most REFIT_ROUNDS times).
+The covariance is s^2 (J^T J)^-1 on the kept points, with s^2 = sum(res^2)/(N - p), or s = 1 when
+``sigma`` is given (then the scatter is tested against it).
+
+Not a barrel: a clamshell, or a barrel that sags under gravity, leaves residuals that change
+systematically along the outline and between its two sides. The kept residuals are grouped by
+side (sign of r) and position (LOF_BINS bins of phi / phi_1 and the bare fiber on either end);
+the lack-of-fit F test compares the bins' means with the scatter inside them, and a p-value
+below FLAG_LEVEL, with a systematic misfit larger than ``shape_tol`` fiber radii, flags the fit.
+
+References
+----------
+B. J. Carroll, J. Colloid Interface Sci. 57, 488 (1976): the barrel's meridian.
+N. R. Draper, H. Smith, Applied Regression Analysis, 3rd ed. (Wiley 1998), sec. 2.1: the
+lack-of-fit test from replicated (here: neighbouring) observations.
+"""
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.special import chdtrc, elliprd, elliprf, fdtrc, stdtrit
+
+from ._validate import as_float_array, check_range
+from .elliptic import Barrel, from_thickness
+from .inverse import THETA_MAX
+
+#: Nodes (uniform in phi) from which each point's foot on the meridian is refined, and the Newton
+#: steps on the second-order Taylor model about the nearest node (node spacing <= 0.05 rad: the
+#: model's error ~ spacing^3 moves the foot by ~1e-6 of the arc, the distance by its square).
+FOOT_NODES = 32
+FOOT_SPACING = 0.25
+FOOT_STEPS = 2
+#: Points farther than OUTLIER_CUT robust standard deviations from the robust fit are outliers.
+OUTLIER_CUT = 3.0
+#: Tolerance of the robust stage, which only has to tell outliers from inliers (the final
+#: least squares runs to scipy's default 1e-8).
+ROBUST_TOL = 1e-5
+#: Least squares on the inliers is repeated while the inlier set changes, at most this often.
+REFIT_ROUNDS = 3
+#: Bins of phi / phi_1 per side in the lack-of-fit test, and its significance level. Also the
+#: level of the scatter test against a given sigma.
+LOF_BINS = 8
+FLAG_LEVEL = 1e-3
+#: Default systematic misfit, in fiber radii, below which a significant lack of fit is not called
+#: visible (image edges are rarely better than this).
+SHAPE_TOL = 5e-3
+#: More than this fraction of outliers: most of the outline is not the fitted barrel.
+MAX_OUTLIER_FRACTION = 0.2
+#: Relative steps of the forward differences of the foot's position in theta [deg] and ln t.
+STEP_DEG = 1e-6
+STEP_LOG = 1e-7
+#: Bounds of the fit: theta [deg] and the thickness t = n - 1 [r].
+THETA_BOUNDS = (1e-3, THETA_MAX)
+THICKNESS_BOUNDS = (1e-4, 1e4)
+
+#: Order of the rows and columns of ``ProfileFit.covariance``.
+PARAMETERS = ("contact_angle", "apex_radius", "volume", "center", "fiber_radius")
+
+
+@dataclass(frozen=True)
+class ProfileFit:
+    """A barrel fitted to a measured outline.
+
+    Attributes
+    ----------
+    contact_angle, contact_angle_se : fitted Young angle and its standard error [deg]
+    apex_radius, apex_radius_se : n, apex radius / fiber radius [-]
+    volume, volume_se : reduced volume V / R^3 [-] (times fiber_radius^3 in the input unit^3)
+    center, center_se : axial position of the apex plane [input unit]
+    fiber_radius, fiber_radius_se : R [input unit]; the se is 0 when R was given
+    covariance : (5, 5) float, over PARAMETERS in that order, in the units above
+    dof : kept points minus fitted parameters [-]
+    barrel : the fitted Barrel (reduced units)
+    residuals : (N,) float, signed distance of each point to the fitted silhouette, positive
+        outside the liquid [input unit]
+    inliers : (N,) bool, points the final least squares used
+    noise : scatter of the kept residuals [input unit] (root mean square; sigma-weighted as
+        a factor when sigma is given)
+    lack_of_fit : p-value of the lack-of-fit F test [-] (NaN when too few bins)
+    systematic : root mean square of the bin means of the residuals [fiber radii]
+    side_offset : mean residual on the r >= 0 side minus the r < 0 side [input unit]
+        (positive: the upper outline lies outside the fit; NaN with one side only)
+    is_barrel : False when the outline is visibly not a barrel at Bo = 0 (see ``reason``)
+    reason : why (or "consistent with a barrel")
+    converged : the least squares stopped on a tolerance [bool]
+    nfev : residual evaluations over all stages
+    wall_time : [s]
+    """
+
+    contact_angle: float
+    contact_angle_se: float
+    apex_radius: float
+    apex_radius_se: float
+    volume: float
+    volume_se: float
+    center: float
+    center_se: float
+    fiber_radius: float
+    fiber_radius_se: float
+    covariance: np.ndarray
+    dof: int
+    barrel: Barrel
+    residuals: np.ndarray
+    inliers: np.ndarray
+    noise: float
+    lack_of_fit: float
+    systematic: float
+    side_offset: float
+    is_barrel: bool
+    reason: str
+    converged: bool
+    nfev: int
+    wall_time: float
+
+    def interval(self, name="contact_angle", level=0.95):
+        """Two-sided confidence interval of one of PARAMETERS (Student t with ``dof``).
+
+        Returns
+        -------
+        (low, high) : floats in the unit of the parameter
+        """
+        if name not in PARAMETERS:
+            raise ValueError(f"name must be one of {PARAMETERS}, got {name!r}")
+        if not 0.0 < level < 1.0:
+            raise ValueError(f"level must be in (0, 1), got {level!r}")
+        value = getattr(self, name)
+        half = stdtrit(max(self.dof, 1), 0.5 + 0.5 * level) * getattr(self, name + "_se")
+        return value - half, value + half
+
+
+def fit_profile(z, r, fiber_radius=None, sigma=None, shape_tol=SHAPE_TOL):
+    """Fit Carroll's exact barrel to outline points of a drop on a fiber.
+
+    Parameters
+    ----------
+    z : (N,) array_like
+        Position of each point along the fiber [any length unit]. Unordered; both ends.
+    r : (N,) array_like
+        Distance of each point from the fiber axis [same unit]; negative on the far side of
+        the axis (both sides help the test for sag). Points on the bare fiber beyond the
+        contact lines may be included.
+    fiber_radius : float, optional
+        R in the unit of z and r; fitted (a nuisance parameter) when omitted, which needs the
+        bare fiber in the outline or a well-resolved contact region.
+    sigma : float or (N,) array_like, optional
+        Measurement error of each point, normal to the outline [same unit]. When given, the
+        standard errors take it as exact and the scatter is tested against it; otherwise the
+        scatter is estimated from the residuals.
+    shape_tol : float
+        Systematic misfit [fiber radii] below which a statistically significant lack of fit
+        does not flag the fit.
+
+    Returns
+    -------
+    ProfileFit
+
+    Raises
+    ------
+    ValueError
+        Non-finite values, z and r of different shapes, a non-positive fiber_radius or sigma,
+        or fewer points than fitted parameters plus one.
+    """
+    t0 = time.perf_counter()
+    z, rr, R_given, w = _check(z, r, fiber_radius, sigma)
+    rho = np.abs(rr)
+    p0 = _start(z, rho, R_given)
+    model = _Model(z, rr, R_given, w)
+    lo = [THETA_BOUNDS[0], np.log(THICKNESS_BOUNDS[0]), -np.inf] + [-np.inf] * model.free_r
+    hi = [THETA_BOUNDS[1], np.log(THICKNESS_BOUNDS[1]), np.inf] + [np.inf] * model.free_r
+    bounds = (lo, hi)
+
+    # 1: robust start; the loss turns linear beyond 1 sigma, or 1 % of the drop's size
+    apex0 = model.unpack(p0)[3] * (1.0 + np.exp(p0[1]))
+    scale0 = 1.0 if sigma is not None else 0.01 * apex0
+    sol = least_squares(model.residuals, p0, jac=model.jacobian, bounds=bounds, loss="soft_l1",
+                        f_scale=scale0, x_scale="jac", method="trf", ftol=ROBUST_TOL,
+                        xtol=ROBUST_TOL, gtol=ROBUST_TOL)
+    nfev, converged = sol.nfev, sol.status > 0
+    res = model.residuals(sol.x)
+    keep = np.abs(res) <= OUTLIER_CUT * 1.4826 * np.median(np.abs(res))
+    # 2: least squares on the inliers, until the set of inliers settles
+    for _ in range(REFIT_ROUNDS):
+        if keep.sum() <= model.size:
+            break
+        sub = model.subset(keep)
+        sol = least_squares(sub.residuals, sol.x, jac=sub.jacobian, bounds=bounds,
+                            x_scale="jac", method="trf")
+        nfev, converged = nfev + sol.nfev, sol.status > 0
+        res = model.residuals(sol.x)
+        s_in = np.sqrt(np.sum(res[keep] ** 2) / max(keep.sum() - model.size, 1))
+        new = np.abs(res) <= OUTLIER_CUT * s_in
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    return _result(model, sol.x, res, keep, sigma is not None, shape_tol, converged, nfev, t0)
+
+
+def polynomial_contact_angle(z, r, fiber_radius, degree=2, window=0.3, clip=None):
+    """The polynomial method the seed cites (PFMF): the slope of a fitted r(z) at r = R.
+
+    At each end of the drop, a least-squares polynomial r(z) of the outline points lying less
+    than ``window`` times the drop's height above the fiber (|r| - R < window (max|r| - R),
+    on that side of the apex); the contact line is its root p(z) = R, and the contact angle
+    arctan |p'| there, averaged over both ends. For comparison with :func:`fit_profile`: it
+    cannot describe an overhanging outline (theta > 90 deg).
+
+    Parameters
+    ----------
+    z, r : (N,) array_like
+        Outline points, as for :func:`fit_profile`.
+    fiber_radius : float
+        R in the unit of z and r.
+    degree : int
+        Degree of the polynomials.
+    window : float
+        Height of the fitted band above the fiber, as a fraction of the drop's height, (0, 1].
+    clip : float, optional
+        If given, refit without points farther than ``clip`` standard deviations of the
+        residuals until none is removed (a simple outlier rejection).
+
+    Returns
+    -------
+    float
+        Contact angle [deg]; NaN where a polynomial does not reach r = R or too few points lie
+        in a band.
+    """
+    z, rr, R, _ = _check(z, r, fiber_radius, None)
+    rho = np.abs(rr)
+    top = np.percentile(rho, 98)
+    apex = np.median(z[rho >= np.percentile(rho, 90)])
+    # the band above the fiber; points inside the fiber cannot be the drop's edge
+    band = (rho >= R) & (rho - R < window * (top - R))
+    angles = []
+    for end in (z < apex, z > apex):
+        sel = band & end
+        if sel.sum() <= degree + 1:
+            return np.nan
+        zs, rs = z[sel], rho[sel]
+        keep = np.ones(zs.size, dtype=bool)
+        while True:
+            poly = np.polynomial.Polynomial.fit(zs[keep], rs[keep], int(degree))
+            if clip is None:
+                break
+            dev = rs - poly(zs)
+            new = np.abs(dev) <= clip * np.std(dev[keep])
+            if np.array_equal(new, keep) or new.sum() <= degree + 1:
+                break
+            keep = new
+        roots = (poly - R).roots()
+        roots = roots[np.abs(roots.imag) <= 1e-9 * (1.0 + np.abs(roots.real))].real
+        if roots.size == 0:
+            return np.nan
+        outer = zs.min() if zs.mean() < apex else zs.max()
+        zc = roots[np.argmin(np.abs(roots - outer))]
+        angles.append(np.arctan(abs(poly.deriv()(zc))))
+    return float(np.degrees(np.mean(angles)))
+
+
+def _check(z, r, fiber_radius, sigma):
+    """Validated 1-d float arrays z, r, the fiber radius (or None) and the weights 1/sigma."""
+    z = as_float_array("z", z)
+    r = as_float_array("r", r)
+    if z.ndim != 1 or z.shape != r.shape:
+        raise ValueError(f"z and r must be 1-d arrays of one length, got shapes {z.shape} "
+                         f"and {r.shape}")
+    R = None
+    if fiber_radius is not None:
+        R = float(check_range("fiber_radius", as_float_array("fiber_radius", fiber_radius),
+                              low=0.0, low_open=True))
+    need = 4 + (R is None)  # theta, ln t, z0 (, ln R), and one more for the scatter
+    if z.size < need:
+        raise ValueError(f"z and r must hold at least {need} points to fit "
+                         f"{need - 1} parameters, got {z.size}")
+    w = np.ones(z.size)
+    if sigma is not None:
+        s = check_range("sigma", as_float_array("sigma", sigma), low=0.0, low_open=True)
+        w = w / np.broadcast_to(s, z.shape)
+    return z, r, R, w
+
+
+def _start(z, rho, R_given):
+    """Starting parameters (theta [deg], ln t, z0 [, ln R]) from robust features of the points."""
+    R = R_given if R_given is not None else np.percentile(rho, 5)
+    n = max(np.percentile(rho, 98) / R, 1.0 + 1e-2)
+    wet = rho > R * (1.0 + 0.2 * (n - 1.0))
+    zs = z[wet] if wet.sum() >= 2 else z
+    z_lo, z_hi = np.percentile(zs, [1, 99])
+    length = 1.1 * (z_hi - z_lo) / R
+    angles = np.linspace(1.0, 170.0, 35)
+    nn, a, m, phi1 = _meridian(angles, n - 1.0)
+    lengths = 2.0 * _point(phi1, nn, a, m)[0]
+    theta = angles[np.argmin(np.abs(np.log(lengths / length)))]
+    p = [theta, np.log(n - 1.0), 0.5 * (z_lo + z_hi)]
+    return np.array(p + ([np.log(R)] if R_given is None else []))
+
+
+def _meridian(theta_deg, eps):
+    """n, a, m = k^2, phi_1 for thickness eps and contact angle [deg], cancellation-free."""
+    th = np.radians(theta_deg)
+    n = 1.0 + eps
+    omc = 2.0 * np.sin(0.5 * th) ** 2  # 1 - cos theta
+    nmc = eps + omc
+    npa = eps * (2.0 + eps) / nmc
+    nma = (eps * eps + 2.0 * n * omc) / nmc
+    a = (np.cos(th) * eps - omc) / nmc
+    phi1 = np.arctan2(np.sqrt(nmc / nma), np.sqrt(np.sin(th) ** 2 / (nmc * nma)))
+    return n, a, nma * npa / (n * n), phi1
+
+
+def _point(phi, n, a, m):
+    """Meridian point (z, r) at Carroll's angle phi, |phi| <= pi/2, reduced units.
+
+    z = n E(phi|m) + a F(phi|m) = (n + a) F - n m sin^3(phi) R_D / 3 with F = sin(phi) R_F
+    (Carlson's forms at (cos^2 phi, Delta^2, 1), DLMF 19.25.5, 19.25.9: one R_F and one R_D).
+    """
+    s = np.sin(phi)
+    x, y = np.cos(phi) ** 2, 1.0 - m * s * s
+    F = s * elliprf(x, y, 1.0)
+    return (n + a) * F - n * m * s ** 3 * elliprd(x, y, 1.0) / 3.0, n * np.sqrt(y)
+
+
+def _derivatives(phi, n, a, m):
+    """First and second phi-derivatives (dz, dr, d2z, d2r) of the meridian."""
+    s, c = np.sin(phi), np.cos(phi)
+    delta = np.sqrt(1.0 - m * s * s)
+    d_delta = -m * s * c / delta
+    dd_delta = -m * (c * c - s * s) / delta + m * s * c * d_delta / delta ** 2
+    return (n * delta + a / delta, n * d_delta,
+            (n - a / delta ** 2) * d_delta, n * dd_delta)
+
+
+class _Model:
+    """Residuals and Jacobian of the silhouette fit on a set of points."""
+
+    def __init__(self, z, r, R_given, w):
+        self.z, self.rho, self.upper, self.R_given, self.w = z, np.abs(r), r >= 0, R_given, w
+        self.free_r = int(R_given is None)
+        self.size = 3 + self.free_r
+        self._cache = None
+
+    def subset(self, keep):
+        r = np.where(self.upper, self.rho, -self.rho)
+        return _Model(self.z[keep], r[keep], self.R_given, self.w[keep])
+
+    def unpack(self, p):
+        R = np.exp(p[3]) if self.free_r else self.R_given
+        return p[0], np.exp(p[1]), p[2], R
+
+    def geometry(self, p):
+        """Signed distances [input unit], feet, and what they lie on, for parameters p."""
+        if self._cache is not None and np.array_equal(self._cache[0], p):
+            return self._cache[1]
+        theta, eps, z0, R = self.unpack(p)
+        n, a, m, phi1 = _meridian(theta, eps)
+        zeta, rho = (self.z - z0) / R, self.rho / R
+        phi = _feet(zeta, rho, n, a, m, phi1)
+        zf, rf = _point(phi, n, a, m)
+        dz, dr, _, _ = _derivatives(phi, n, a, m)
+        speed = np.hypot(dz, dr)
+        normal = np.stack([-dr / speed, dz / speed])
+        gap = np.stack([zeta - zf, rho - rf])
+        sign = np.where(np.sum(gap * normal, axis=0) >= 0.0, 1.0, -1.0)
+        d_arc = sign * np.hypot(gap[0], gap[1])
+        half = _point(phi1, n, a, m)[0]
+        fiber = (np.abs(zeta) >= half) & (np.abs(rho - 1.0) < np.abs(d_arc))
+        dist = np.where(fiber, rho - 1.0, d_arc)
+        unit = np.where(np.abs(d_arc) > 1e-12, gap / np.where(d_arc == 0, 1.0, d_arc), normal)
+        geo = {"dist": dist * R, "phi": phi, "s": phi / phi1, "fiber": fiber, "unit": unit,
+               "foot": (zf, rf), "R": R, "theta": theta, "eps": eps}
+        self._cache = (p.copy(), geo)
+        return geo
+
+    def residuals(self, p):
+        return self.geometry(p)["dist"] * self.w
+
+    def jacobian(self, p):
+        g = self.geometry(p)
+        theta, eps, R = g["theta"], g["eps"], g["R"]
+        zf, rf = g["foot"]
+        ux, uy = g["unit"]
+        cols = []
+        for dth, deps, step in ((STEP_DEG, 0.0, STEP_DEG), (0.0, eps * STEP_LOG, STEP_LOG)):
+            n, a, m, phi1 = _meridian(theta + dth, eps + deps)
+            z2, r2 = _point(g["s"] * phi1, n, a, m)
+            cols.append(-R * (ux * (z2 - zf) + uy * (r2 - rf)) / step)
+        cols.append(-ux)  # d/d z0
+        if self.free_r:
+            cols.append(-R * (ux * zf + uy * rf))  # d/d ln R at fixed reduced foot
+        J = np.stack(cols, axis=1)
+        fib = g["fiber"]
+        J[fib] = 0.0
+        if self.free_r:
+            J[fib, 3] = -R
+        return J * self.w[:, None]
+
+
+def _feet(zeta, rho, n, a, m, phi1):
+    """Carroll angle of each point's nearest meridian point, clipped to [-phi_1, phi_1]."""
+    # the meridian's speed is |dX/dphi| = n + a: nodes uniform in phi are uniform in arc length
+    count = max(FOOT_NODES, int(np.ceil(2.0 * (n + a) * phi1 / FOOT_SPACING)) + 1)
+    nodes = np.linspace(-phi1, phi1, count)
+    zn, rn = _point(nodes, n, a, m)
+    j = np.argmin((zeta[:, None] - zn) ** 2 + (rho[:, None] - rn) ** 2, axis=1)
+    dz, dr, ddz, ddr = (v[j] for v in _derivatives(nodes, n, a, m))
+    ez, er = zn[j] - zeta, rn[j] - rho
+    spacing = nodes[1] - nodes[0]
+    delta = np.zeros(zeta.size)
+    for _ in range(FOOT_STEPS):
+        tz, tr = dz + ddz * delta, dr + ddr * delta
+        gz = ez + dz * delta + 0.5 * ddz * delta ** 2
+        gr = er + dr * delta + 0.5 * ddr * delta ** 2
+        slope = tz * tz + tr * tr + gz * ddz + gr * ddr
+        delta = delta - (gz * tz + gr * tr) / np.where(slope > 0, slope, tz * tz + tr * tr)
+    return np.clip(nodes[j] + np.clip(delta, -spacing, spacing), -phi1, phi1)
+
+
+def _result(model, p, res, keep, sigma_given, shape_tol, converged, nfev, t0):
+    """Assemble the ProfileFit: covariance, derived quantities, diagnostics and the flag."""
+    theta, eps, z0, R = model.unpack(p)
+    sub = model.subset(keep)
+    dof = int(keep.sum()) - model.size
+    J = sub.jacobian(p)
+    chi2 = float(np.sum(res[keep] ** 2))
+    scale2 = 1.0 if sigma_given else chi2 / max(dof, 1)
+    try:
+        cov_p = scale2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov_p = np.full((model.size, model.size), np.nan)
+    if dof < 1:
+        cov_p = np.full_like(cov_p, np.nan)
+    # derived (theta, n, V, z0, R) from (theta, ln t, z0[, ln R]) by the chain rule
+    h = 1e-5
+    b = from_thickness(eps * np.exp([0.0, h, -h, 0.0, 0.0]), theta + np.array([0, 0, 0, h, -h]))
+    vol = b.volume
+    barrel = Barrel(**{k: np.ravel(v)[0].item() for k, v in vars(b).items()})
+    G = np.zeros((5, model.size))
+    G[0, 0] = 1.0
+    G[1, 1] = eps
+    G[2, 1] = (vol[1] - vol[2]) / (2 * h)
+    G[2, 0] = (vol[3] - vol[4]) / (2 * h)
+    G[3, 2] = 1.0
+    if model.free_r:
+        G[4, 3] = R
+    cov = G @ cov_p @ G.T
+    se = np.sqrt(np.diag(cov))
+    resid = res / model.w
+    diag = _diagnostics(model, p, resid, keep)
+    flag = _flag(theta, diag, chi2, dof, sigma_given, keep, converged, shape_tol, R)
+    return ProfileFit(
+        contact_angle=float(theta), contact_angle_se=se[0],
+        apex_radius=float(barrel.n), apex_radius_se=se[1],
+        volume=float(barrel.volume), volume_se=se[2],
+        center=float(z0), center_se=se[3], fiber_radius=float(R), fiber_radius_se=se[4],
+        covariance=cov, dof=dof, barrel=barrel, residuals=resid, inliers=keep,
+        noise=float(np.sqrt(scale2) if not sigma_given else np.sqrt(chi2 / max(dof, 1))),
+        lack_of_fit=diag["p"], systematic=diag["systematic"] / R,
+        side_offset=diag["side_offset"], is_barrel=flag is None,
+        reason=flag or "consistent with a barrel", converged=bool(converged), nfev=int(nfev),
+        wall_time=time.perf_counter() - t0,
+    )
+
+
+def _diagnostics(model, p, resid, keep):
+    """Lack-of-fit F test over (side, position) bins of the kept residuals, and side offsets."""
+    g = model.geometry(p)
+    w = model.w[keep]
+    y = resid[keep] * w
+    pos = np.clip(((g["s"] + 1.0) * 0.5 * LOF_BINS).astype(int), 0, LOF_BINS - 1)
+    pos = np.where(g["fiber"], np.where(g["s"] < 0, LOF_BINS, LOF_BINS + 1), pos)[keep]
+    upper = model.upper[keep]
+    label = pos + (LOF_BINS + 2) * upper
+    bins, inv, counts = np.unique(label, return_inverse=True, return_counts=True)
+    means = np.bincount(inv, weights=y) / counts
+    ss_pe = float(np.sum((y - means[inv]) ** 2))
+    ss_lof = float(np.sum(counts * means ** 2))
+    df_lof, df_pe = bins.size - model.size, y.size - bins.size
+    p_value = np.nan
+    if df_lof >= 1 and df_pe >= 1 and ss_pe > 0:
+        p_value = float(fdtrc(df_lof, df_pe, (ss_lof / df_lof) / (ss_pe / df_pe)))
+    # systematic misfit in the input unit, unweighted
+    mean_d = np.bincount(inv, weights=resid[keep]) / counts
+    systematic = float(np.sqrt(np.sum(counts * mean_d ** 2) / counts.sum()))
+    side = np.nan
+    if upper.any() and (~upper).any():
+        side = float(resid[keep][upper].mean() - resid[keep][~upper].mean())
+    return {"p": p_value, "systematic": systematic, "side_offset": side}
+
+
+def _flag(theta, diag, chi2, dof, sigma_given, keep, converged, shape_tol, R):
+    """Why the outline is visibly not a barrel, or None."""
+    why = []
+    if not converged:
+        why.append("the least squares did not converge")
+    if theta <= THETA_BOUNDS[0] * 1.0001 or theta >= THETA_BOUNDS[1] * 0.9999:
+        why.append(f"the contact angle ran to its bound ({theta:.3g} deg)")
+    out = 1.0 - keep.mean()
+    if out > MAX_OUTLIER_FRACTION:
+        why.append(f"{100 * out:.0f} % of the points lie off the fitted barrel")
+    if sigma_given and dof >= 1 and chdtrc(dof, chi2) < FLAG_LEVEL:
+        why.append(f"the residuals scatter {np.sqrt(chi2 / dof):.3g} times sigma")
+    if diag["p"] < FLAG_LEVEL and diag["systematic"] > shape_tol * R:
+        side = ""
+        if np.isfinite(diag["side_offset"]):
+            side = (f"; the r >= 0 side lies {diag['side_offset'] / R:+.3g} R from the fit "
+                    "relative to the r < 0 side")
+        why.append(f"the residuals change systematically along the outline (lack-of-fit "
+                   f"p = {diag['p']:.2g}, misfit {diag['systematic'] / R:.3g} R{side}): "
+                   "a clamshell, or a drop sagging under gravity")
+    return "; ".join(why) if why else None
+
