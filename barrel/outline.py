@@ -69,6 +69,8 @@ FLAG_LEVEL = 1e-3
 #: Default systematic misfit, in fiber radii, below which a significant lack of fit is not called
 #: visible (image edges are rarely better than this).
 SHAPE_TOL = 5e-3
+#: Points on the bare fiber needed beyond each contact line to fit the fiber radius.
+MIN_FIBER_POINTS = 3
 #: More than this fraction of outliers: most of the outline is not the fitted barrel.
 MAX_OUTLIER_FRACTION = 0.2
 #: Relative steps of the forward differences of the foot's position in theta [deg] and ln t.
@@ -165,8 +167,10 @@ def fit_profile(z, r, fiber_radius=None, sigma=None, shape_tol=SHAPE_TOL):
         the axis (both sides help the test for sag). Points on the bare fiber beyond the
         contact lines may be included.
     fiber_radius : float, optional
-        R in the unit of z and r; fitted (a nuisance parameter) when omitted, which needs the
-        bare fiber in the outline or a well-resolved contact region.
+        R in the unit of z and r; fitted (a nuisance parameter) when omitted, which needs
+        points on the bare fiber beyond both contact lines (MIN_FIBER_POINTS each): the
+        drop's outline alone is a piece of an unduloid that any smaller fiber radius cuts at
+        some contact angle, so it cannot tell R, or theta, by itself.
     sigma : float or (N,) array_like, optional
         Measurement error of each point, normal to the outline [same unit]. When given, the
         standard errors take it as exact and the scatter is tested against it; otherwise the
@@ -183,7 +187,8 @@ def fit_profile(z, r, fiber_radius=None, sigma=None, shape_tol=SHAPE_TOL):
     ------
     ValueError
         Non-finite values, z and r of different shapes, a non-positive fiber_radius or sigma,
-        or fewer points than fitted parameters plus one.
+        fewer points than fitted parameters plus one, or (fiber_radius omitted) too few
+        points on the bare fiber.
     """
     t0 = time.perf_counter()
     z, rr, R_given, w = _check(z, r, fiber_radius, sigma)
@@ -217,7 +222,27 @@ def fit_profile(z, r, fiber_radius=None, sigma=None, shape_tol=SHAPE_TOL):
         if np.array_equal(new, keep):
             break
         keep = new
+    if model.free_r:
+        _check_fiber_seen(model, sol.x, keep)
     return _result(model, sol.x, res, keep, sigma is not None, shape_tol, converged, nfev, t0)
+
+
+def _check_fiber_seen(model, p, keep):
+    """Raise unless enough kept points lie on the bare fiber beyond both contact lines.
+
+    Without them the fiber radius is not determined: the meridian is a piece of a Delaunay
+    unduloid, and every radius below the outline's lowest point cuts that same curve at some
+    contact angle, so (R, theta) slide along a valley of equal cost.
+    """
+    g = model.geometry(p)
+    on = g["fiber"] & keep
+    ends = [int(np.sum(on & (g["s"] < 0))), int(np.sum(on & (g["s"] > 0)))]
+    if min(ends) < MIN_FIBER_POINTS:
+        raise ValueError(
+            f"fiber_radius must be given for this outline: fitting it needs at least "
+            f"{MIN_FIBER_POINTS} points on the bare fiber beyond each contact line, found "
+            f"{ends[0]} and {ends[1]} (the drop's outline alone fixes a curve that every "
+            "smaller fiber radius cuts at some contact angle)")
 
 
 def polynomial_contact_angle(z, r, fiber_radius, degree=2, window=0.3, clip=None):

@@ -94,6 +94,31 @@ def build_parser():
     out.add_argument("--plot", metavar="PATH", help="write a figure (axial, side, 3D view)")
     p.set_defaults(func=_cmd_solve)
 
+    p = sub.add_parser(
+        "measure",
+        help="contact angle and volume of a photographed barrel: from its dimensions or "
+        "by fitting its outline",
+        description="Carroll's inverse problem: give two of --length, --thickness, --volume, "
+        "or an outline (--profile). Lengths are in fiber radii, or in the unit of --radius "
+        "when it is given (e.g. m or pixels; volumes in that unit cubed). Exit status 3 when "
+        "the outline is visibly not a barrel or its fit did not converge.",
+    )
+    p.add_argument("--length", type=float, help="wetted length, contact line to contact line")
+    p.add_argument("--thickness", type=float,
+                   help="maximal thickness: the apex's height above the fiber surface")
+    p.add_argument("--volume", type=float, help="drop volume (e.g. from a syringe)")
+    p.add_argument("--profile", metavar="CSV",
+                   help="outline points: columns z (along the fiber) and r (from its axis, "
+                   "negative below it); fits Carroll's exact meridian")
+    p.add_argument("--radius", type=float, metavar="R",
+                   help="fiber radius in the unit of the other inputs; for --profile it is "
+                   "fitted when omitted")
+    p.add_argument("--sigma", type=float,
+                   help="--profile: measurement error of the points [unit] (default: estimated)")
+    p.add_argument("--plot", metavar="PATH", help="--profile: write a figure of the fit")
+    p.add_argument("--json", metavar="PATH", help="write the result table as JSON")
+    p.set_defaults(func=_cmd_measure)
+
     p = sub.add_parser("demo", help="the built-in demo: one scene of each kind; table, CSV, figure")
     p.add_argument("--out", default="fiberdrop-demo", metavar="DIR",
                    help="folder for demo.csv and demo.png (default ./fiberdrop-demo)")
@@ -215,6 +240,36 @@ def _cmd_demo(args):
           f"({time.perf_counter() - t0:.1f} s)")
     failed = frame["converged"].eq(False).any()
     return EXIT_NOT_CONVERGED if failed else EXIT_OK
+
+
+def _cmd_measure(args):
+    from . import measure
+
+    if args.profile is None:
+        for name in ("sigma", "plot"):
+            if getattr(args, name) is not None:
+                raise ValueError(f"--{name} needs --profile")
+        b = measure.from_measurements(args.length, args.thickness, args.volume, args.radius)
+        frame = measure.measurement_frame(b, args.radius)
+        print("Carroll's inverse problem: the exact barrel (Bo = 0) with these dimensions")
+        print(report.format_table(frame))
+        status = EXIT_OK
+    else:
+        given = [k for k in ("length", "thickness", "volume") if getattr(args, k) is not None]
+        if given:
+            raise ValueError(f"--profile takes no --{given[0]}")
+        z, r = measure.read_outline(args.profile)
+        fit = barrel.fit_profile(z, r, fiber_radius=args.radius, sigma=args.sigma)
+        frame = measure.fit_frame(fit)
+        print(f"Carroll's exact meridian fitted to {z.size} outline points")
+        print(report.format_table(frame))
+        print(f"verdict: {fit.reason}")
+        if args.plot:
+            measure.fit_figure(fit, z, r).savefig(args.plot, dpi=110)
+        status = EXIT_OK if fit.is_barrel else EXIT_NOT_CONVERGED
+    if args.json:
+        frame.iloc[0].to_json(args.json, indent=1)
+    return status
 
 
 def _cmd_barrel(args):
