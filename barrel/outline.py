@@ -13,11 +13,13 @@ The meridian in Carroll's angle phi (``barrel.elliptic``), k^2 = m = 1 - a^2/n^2
     r(phi) = n Delta,  z(phi) = n E(phi|m) + a F(phi|m),  Delta = sqrt(1 - m sin^2 phi),
     |phi| <= phi_1,   sin^2 phi_1 = (n - c)/(n - a),  cos^2 phi_1 = sin^2 theta / ((n - c)(n - a))
 
-Each point's foot on the meridian starts at the nearest of FOOT_NODES nodes uniform in phi and is
-refined by Newton steps on the curve's second-order Taylor model about that node, then evaluated
-exactly; the distance is stationary in the foot, so the model's error enters only squared.
-The Jacobian comes from the envelope theorem: the derivative of a distance is minus the unit
-vector from the foot to the point, dotted with the foot's velocity at fixed phi / phi_1.
+The meridian's speed |dX/dphi| is n + a (from the first integral), so nodes uniform in phi are
+uniform in arc length. Each point's foot starts at the nearest node (FOOT_SPACING apart), takes
+FOOT_STEPS Newton steps on the curve's second-order Taylor model about it and one on the exact
+curve. The residual inside the arc is the distance to the tangent line at the foot, whose error
+is of second order in the foot's; at a contact line it is the distance to that corner. The
+Jacobian comes from the envelope theorem: minus the unit normal (the unit vector to the point,
+at a corner), dotted with the foot's velocity at fixed phi / phi_1.
 
 Fitting runs in three stages: a robust fit (scipy ``least_squares``, ``soft_l1`` loss), points
 farther than OUTLIER_CUT robust standard deviations (1.4826 median |residual|) are set aside, then
@@ -49,10 +51,12 @@ from ._validate import as_float_array, check_range
 from .elliptic import Barrel, from_thickness
 from .inverse import THETA_MAX
 
-#: Nodes (uniform in phi) from which each point's foot on the meridian is refined, and the Newton
-#: steps on the second-order Taylor model about the nearest node (node spacing <= 0.05 rad: the
-#: model's error ~ spacing^3 moves the foot by ~1e-6 of the arc, the distance by its square).
+#: Nodes for the feet on the meridian: FOOT_SPACING apart in arc length [r] (at least FOOT_NODES,
+#: at most FOOT_NODES_MAX: the limit binds only beyond n ~ 600), and Newton steps on the Taylor
+#: model about the nearest. Its error ~ spacing^3 / 48 ~ 3e-4 of the foot, squared by the exact
+#: step, leaves residuals of exact points below 1e-8 r (tests/test_outline.py).
 FOOT_NODES = 32
+FOOT_NODES_MAX = 4096
 FOOT_SPACING = 0.25
 FOOT_STEPS = 2
 #: Points farther than OUTLIER_CUT robust standard deviations from the robust fit are outliers.
@@ -79,6 +83,8 @@ STEP_LOG = 1e-7
 #: Bounds of the fit: theta [deg] and the thickness t = n - 1 [r].
 THETA_BOUNDS = (1e-3, THETA_MAX)
 THICKNESS_BOUNDS = (1e-4, 1e4)
+
+_LOG_THICKNESS = tuple(np.log(THICKNESS_BOUNDS))
 
 #: Order of the rows and columns of ``ProfileFit.covariance``.
 PARAMETERS = ("contact_angle", "apex_radius", "volume", "center", "fiber_radius")
@@ -213,8 +219,9 @@ def fit_profile(z, r, fiber_radius=None, sigma=None, shape_tol=SHAPE_TOL):
         if keep.sum() <= model.size:
             break
         sub = model.subset(keep)
-        sol = least_squares(sub.residuals, sol.x, jac=sub.jacobian, bounds=bounds,
-                            x_scale="jac", method="trf")
+        # unbounded Levenberg-Marquardt (MINPACK): theta folds back at 0 and 180 deg
+        sol = least_squares(sub.residuals, sol.x, jac=sub.jacobian, x_scale="jac", method="lm")
+        sol.x[0] = _fold(sol.x[0])[0]
         nfev, converged = nfev + sol.nfev, sol.status > 0
         res = model.residuals(sol.x)
         s_in = np.sqrt(np.sum(res[keep] ** 2) / max(keep.sum() - model.size, 1))
@@ -393,8 +400,10 @@ class _Model:
         return _Model(self.z[keep], r[keep], self.R_given, self.w[keep])
 
     def unpack(self, p):
-        R = np.exp(p[3]) if self.free_r else self.R_given
-        return p[0], np.exp(p[1]), p[2], R
+        """(theta [deg] folded into [0, 180], t, z0, R) of the parameter vector."""
+        # clipped against overflow where an unbounded step strays; such a fit is flagged
+        R = np.exp(np.clip(p[3], -700.0, 700.0)) if self.free_r else self.R_given
+        return _fold(p[0])[0], np.exp(np.clip(p[1], *_LOG_THICKNESS)), p[2], R
 
     def geometry(self, p):
         """Signed distances [input unit], feet, and what they lie on, for parameters p."""
@@ -403,18 +412,21 @@ class _Model:
         theta, eps, z0, R = self.unpack(p)
         n, a, m, phi1 = _meridian(theta, eps)
         zeta, rho = (self.z - z0) / R, self.rho / R
-        phi = _feet(zeta, rho, n, a, m, phi1)
-        zf, rf = _point(phi, n, a, m)
-        dz, dr, _, _ = _derivatives(phi, n, a, m)
+        phi, zf, rf, dz, dr = _feet(zeta, rho, n, a, m, phi1)
         speed = np.hypot(dz, dr)
         normal = np.stack([-dr / speed, dz / speed])
         gap = np.stack([zeta - zf, rho - rf])
-        sign = np.where(np.sum(gap * normal, axis=0) >= 0.0, 1.0, -1.0)
-        d_arc = sign * np.hypot(gap[0], gap[1])
+        along = np.sum(gap * normal, axis=0)
+        # inside the arc, the distance to the tangent line at the foot (second order in the
+        # foot's error, where |gap| is first order for points close to the curve); at a
+        # contact line (clipped foot), the distance to it
+        corner = np.abs(phi) >= phi1
+        d_arc = np.where(corner, np.where(along >= 0.0, 1.0, -1.0) * np.hypot(*gap), along)
         half = _point(phi1, n, a, m)[0]
         fiber = (np.abs(zeta) >= half) & (np.abs(rho - 1.0) < np.abs(d_arc))
         dist = np.where(fiber, rho - 1.0, d_arc)
-        unit = np.where(np.abs(d_arc) > 1e-12, gap / np.where(d_arc == 0, 1.0, d_arc), normal)
+        safe = np.where(d_arc == 0.0, 1.0, d_arc)
+        unit = np.where(corner & (np.abs(d_arc) > 0.0), gap / safe, normal)
         geo = {"dist": dist * R, "phi": phi, "s": phi / phi1, "fiber": fiber, "unit": unit,
                "foot": (zf, rf), "R": R, "theta": theta, "eps": eps}
         self._cache = (p.copy(), geo)
@@ -437,6 +449,7 @@ class _Model:
         if self.free_r:
             cols.append(-R * (ux * zf + uy * rf))  # d/d ln R at fixed reduced foot
         J = np.stack(cols, axis=1)
+        J[:, 0] *= _fold(p[0])[1]
         fib = g["fiber"]
         J[fib] = 0.0
         if self.free_r:
@@ -444,10 +457,22 @@ class _Model:
         return J * self.w[:, None]
 
 
+def _fold(theta):
+    """theta [deg] folded into [0, 180], and d(folded)/d(theta) = +-1.
+
+    The silhouette depends on theta only through cos theta and sin^2 theta, so it is even
+    about 0 and 180 deg: an unbounded optimizer may step past them and is folded back.
+    """
+    t = np.mod(theta, 360.0)
+    return (t, 1.0) if t <= 180.0 else (360.0 - t, -1.0)
+
+
 def _feet(zeta, rho, n, a, m, phi1):
-    """Carroll angle of each point's nearest meridian point, clipped to [-phi_1, phi_1]."""
+    """Each point's nearest meridian point: Carroll angle (clipped to [-phi_1, phi_1]), the
+    point (z, r) there and its phi-derivatives (dz, dr), all (N,)."""
     # the meridian's speed is |dX/dphi| = n + a: nodes uniform in phi are uniform in arc length
-    count = max(FOOT_NODES, int(np.ceil(2.0 * (n + a) * phi1 / FOOT_SPACING)) + 1)
+    count = int(np.clip(np.ceil(2.0 * (n + a) * phi1 / FOOT_SPACING) + 1, FOOT_NODES,
+                        FOOT_NODES_MAX))
     nodes = np.linspace(-phi1, phi1, count)
     zn, rn = _point(nodes, n, a, m)
     j = np.argmin((zeta[:, None] - zn) ** 2 + (rho[:, None] - rn) ** 2, axis=1)
@@ -461,15 +486,26 @@ def _feet(zeta, rho, n, a, m, phi1):
         gr = er + dr * delta + 0.5 * ddr * delta ** 2
         slope = tz * tz + tr * tr + gz * ddz + gr * ddr
         delta = delta - (gz * tz + gr * tr) / np.where(slope > 0, slope, tz * tz + tr * tr)
-    return np.clip(nodes[j] + np.clip(delta, -spacing, spacing), -phi1, phi1)
+        delta = np.clip(delta, -spacing, spacing)  # the nearest node's cell
+    phi = np.clip(nodes[j] + delta, -phi1, phi1)
+    # one Newton step on the exact curve: the foot's error goes from the Taylor model's
+    # ~spacing^3 to its square
+    z, r = _point(phi, n, a, m)
+    dz, dr, ddz, ddr = _derivatives(phi, n, a, m)
+    gz, gr = z - zeta, r - rho
+    slope = dz * dz + dr * dr + gz * ddz + gr * ddr
+    step = (gz * dz + gr * dr) / np.where(slope > 0, slope, dz * dz + dr * dr)
+    phi = np.clip(phi - np.clip(step, -spacing, spacing), -phi1, phi1)
+    z, r = _point(phi, n, a, m)
+    dz, dr, _, _ = _derivatives(phi, n, a, m)
+    return phi, z, r, dz, dr
 
 
 def _result(model, p, res, keep, sigma_given, shape_tol, converged, nfev, t0):
     """Assemble the ProfileFit: covariance, derived quantities, diagnostics and the flag."""
     theta, eps, z0, R = model.unpack(p)
-    sub = model.subset(keep)
     dof = int(keep.sum()) - model.size
-    J = sub.jacobian(p)
+    J = model.jacobian(p)[keep]
     chi2 = float(np.sum(res[keep] ** 2))
     scale2 = 1.0 if sigma_given else chi2 / max(dof, 1)
     try:
@@ -480,7 +516,9 @@ def _result(model, p, res, keep, sigma_given, shape_tol, converged, nfev, t0):
         cov_p = np.full_like(cov_p, np.nan)
     # derived (theta, n, V, z0, R) from (theta, ln t, z0[, ln R]) by the chain rule
     h = 1e-5
-    b = from_thickness(eps * np.exp([0.0, h, -h, 0.0, 0.0]), theta + np.array([0, 0, 0, h, -h]))
+    # V is even in theta about 0 (see _fold); past THETA_MAX the closed form is not checked
+    th = np.minimum(np.abs(theta + np.array([0, 0, 0, h, -h])), THETA_MAX)
+    b = from_thickness(eps * np.exp([0.0, h, -h, 0.0, 0.0]), th)
     vol = b.volume
     barrel = Barrel(**{k: np.ravel(v)[0].item() for k, v in vars(b).items()})
     G = np.zeros((5, model.size))
@@ -495,7 +533,7 @@ def _result(model, p, res, keep, sigma_given, shape_tol, converged, nfev, t0):
     se = np.sqrt(np.diag(cov))
     resid = res / model.w
     diag = _diagnostics(model, p, resid, keep)
-    flag = _flag(theta, diag, chi2, dof, sigma_given, keep, converged, shape_tol, R)
+    flag = _flag(theta, eps, diag, chi2, dof, sigma_given, keep, converged, shape_tol, R)
     return ProfileFit(
         contact_angle=float(theta), contact_angle_se=se[0],
         apex_radius=float(barrel.n), apex_radius_se=se[1],
@@ -536,13 +574,15 @@ def _diagnostics(model, p, resid, keep):
     return {"p": p_value, "systematic": systematic, "side_offset": side}
 
 
-def _flag(theta, diag, chi2, dof, sigma_given, keep, converged, shape_tol, R):
+def _flag(theta, eps, diag, chi2, dof, sigma_given, keep, converged, shape_tol, R):
     """Why the outline is visibly not a barrel, or None."""
     why = []
     if not converged:
         why.append("the least squares did not converge")
     if theta <= THETA_BOUNDS[0] * 1.0001 or theta >= THETA_BOUNDS[1] * 0.9999:
         why.append(f"the contact angle ran to its bound ({theta:.3g} deg)")
+    if not THICKNESS_BOUNDS[0] * 1.0001 < eps < THICKNESS_BOUNDS[1] * 0.9999:
+        why.append(f"the thickness ran to its bound ({eps:.3g} fiber radii)")
     out = 1.0 - keep.mean()
     if out > MAX_OUTLIER_FRACTION:
         why.append(f"{100 * out:.0f} % of the points lie off the fitted barrel")
