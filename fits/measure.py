@@ -127,15 +127,13 @@ def fit_figure(fit, z, r):
 
     R, z0 = fit.fiber_radius, fit.center
     zm, rm = fit.barrel.profile(num=400)
-    half = 0.5 * fit.barrel.length
-    span = np.ptp(z) if np.ptp(z) > 0 else 1.0
+    left, right = z0 - 0.5 * R * fit.barrel.length, z0 + 0.5 * R * fit.barrel.length
     fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True,
                                    gridspec_kw={"height_ratios": [3, 1]})
     for sign in (1.0, -1.0):
         ax.plot(z0 + R * zm, sign * R * rm, color="C0", lw=1.5)
-        for end in (-1.0, 1.0):
-            ax.plot([z0 + end * R * half, z0 + end * (R * half + 0.1 * span)], [sign * R] * 2,
-                    color="0.5", lw=1.0)
+        for ends in ((min(z.min(), left), left), (right, max(z.max(), right))):
+            ax.plot(ends, [sign * R] * 2, color="0.5", lw=1.0)  # the bare fiber
     keep = fit.inliers
     ax.plot(z[keep], r[keep], ".", ms=3, color="k", label="points used")
     ax.plot(z[~keep], r[~keep], "x", ms=4, color="C3", label="outliers")

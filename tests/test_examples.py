@@ -30,3 +30,14 @@ def test_rollup_map_curve_and_figure(tmp_path, capsys):
     rollup_map.main(["--out", str(out), "--points", "6"])
     assert out.stat().st_size > 10_000
     assert "214.735" in capsys.readouterr().out  # the 60 deg row
+
+
+def test_outline_demo_fits_its_outline(tmp_path, capsys):
+    demo = load("outline_demo")
+    out = tmp_path / "outline.csv"
+    fit = demo.main(["--out", str(out), "--volume", "200", "--contact-angle", "40"])
+    lo, hi = fit.interval()
+    assert lo <= 40.0 <= hi and fit.is_barrel  # the true angle in its 95 % interval
+    lo, hi = fit.interval("fiber_radius")
+    assert lo <= demo.PIXELS_PER_RADIUS <= hi
+    assert out.stat().st_size > 1000 and "wrote" in capsys.readouterr().out
