@@ -341,13 +341,14 @@ def _start(z, rho, R_given):
     n = max(np.percentile(rho, 98) / R, 1.0 + 1e-2)
     wet = rho > R * (1.0 + 0.2 * (n - 1.0))
     zs = z[wet] if wet.sum() >= 2 else z
-    z_lo, z_hi = np.percentile(zs, [1, 99])
-    length = 1.1 * (z_hi - z_lo) / R
+    # outline points are symmetric about the apex plane, stray points need not be
+    center = np.median(zs)
+    length = 2.2 * np.percentile(np.abs(zs - center), 98) / R
     angles = np.linspace(1.0, 170.0, 35)
     nn, a, m, phi1 = _meridian(angles, n - 1.0)
     lengths = 2.0 * _point(phi1, nn, a, m)[0]
     theta = angles[np.argmin(np.abs(np.log(lengths / length)))]
-    p = [theta, np.log(n - 1.0), 0.5 * (z_lo + z_hi)]
+    p = [theta, np.log(n - 1.0), center]
     return np.array(p + ([np.log(R)] if R_given is None else []))
 
 
