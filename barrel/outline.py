@@ -24,8 +24,9 @@ at a corner), dotted with the foot's velocity at fixed phi / phi_1.
 Fitting runs in three stages: a robust fit (scipy ``least_squares``, ``soft_l1`` loss), points
 farther than OUTLIER_CUT robust standard deviations (1.4826 median |residual|) are set aside, then
 plain least squares on the rest, repeated while that set changes (at most REFIT_ROUNDS times).
-The covariance is s^2 (J^T J)^-1 on the kept points, with s^2 = sum(res^2)/(N - p), or s = 1 when
-``sigma`` is given (then the scatter is tested against it).
+The covariance is s^2 (J^T J)^-1 on the kept points, with s^2 = sum(res^2)/(N - p) divided by
+TRUNCATED_VARIANCE (the cut also removes the normal tails), or s = 1 when ``sigma`` is given
+(then the scatter is tested against it).
 
 Not a barrel: a clamshell, or a barrel that sags under gravity, leaves residuals that change
 systematically along the outline and between its two sides. The kept residuals are grouped by
@@ -45,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.special import chdtrc, elliprd, elliprf, fdtrc, stdtrit
+from scipy.special import chdtrc, elliprd, elliprf, erf, fdtrc, stdtrit
 
 from ._validate import as_float_array, check_range
 from .elliptic import Barrel, from_thickness
@@ -61,6 +62,10 @@ FOOT_SPACING = 0.25
 FOOT_STEPS = 2
 #: Points farther than OUTLIER_CUT robust standard deviations from the robust fit are outliers.
 OUTLIER_CUT = 3.0
+#: Variance of a unit normal truncated to [-OUTLIER_CUT, OUTLIER_CUT], 1 - 2 c phi(c)/(2 Phi(c) - 1):
+#: the kept residuals' mean square underestimates the noise variance by this factor.
+TRUNCATED_VARIANCE = 1.0 - 2.0 * OUTLIER_CUT * np.exp(-0.5 * OUTLIER_CUT**2) / np.sqrt(2 * np.pi) \
+    / erf(OUTLIER_CUT / np.sqrt(2.0))
 #: Tolerance of the robust stage, which only has to tell outliers from inliers (the final
 #: least squares runs to scipy's default 1e-8).
 ROBUST_TOL = 1e-5
@@ -508,7 +513,7 @@ def _result(model, p, res, keep, sigma_given, shape_tol, converged, nfev, t0):
     dof = int(keep.sum()) - model.size
     J = model.jacobian(p)[keep]
     chi2 = float(np.sum(res[keep] ** 2))
-    scale2 = 1.0 if sigma_given else chi2 / max(dof, 1)
+    scale2 = 1.0 if sigma_given else chi2 / max(dof, 1) / TRUNCATED_VARIANCE
     try:
         cov_p = scale2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
@@ -587,7 +592,7 @@ def _flag(theta, eps, diag, chi2, dof, sigma_given, keep, converged, shape_tol, 
     out = 1.0 - keep.mean()
     if out > MAX_OUTLIER_FRACTION:
         why.append(f"{100 * out:.0f} % of the points lie off the fitted barrel")
-    if sigma_given and dof >= 1 and chdtrc(dof, chi2) < FLAG_LEVEL:
+    if sigma_given and dof >= 1 and chdtrc(dof, chi2 / TRUNCATED_VARIANCE) < FLAG_LEVEL:
         why.append(f"the residuals scatter {np.sqrt(chi2 / dof):.3g} times sigma")
     if diag["p"] < FLAG_LEVEL and diag["systematic"] > shape_tol * R:
         side = ""

@@ -11,7 +11,8 @@ Prints (markdown tables):
 4. profile fitting on synthetic outlines (the exact barrel, 200 points, Gaussian noise of 0.5 %
    of the fiber radius, 5 % outliers): coverage of the 95 % interval, its width, the error of
    ``barrel.fit_profile`` against the polynomial method on the same outlines, time per fit;
-5. with ``--silhouettes``: side views of clam3d drops (a Bo = 0 mesh barrel, sagging barrels,
+5. with ``--batches B``: the coverage in B further batches (about 5 s per 100 outlines);
+6. with ``--silhouettes``: side views of clam3d drops (a Bo = 0 mesh barrel, sagging barrels,
    the validation clamshell) and whether the fit flags them (about a minute).
 """
 
@@ -116,6 +117,25 @@ def sensitivity_table():
           "\n")
 
 
+def coverage_batches(batches, cases):
+    """Hits of the 95 % interval in further independent batches of ``cases`` outlines."""
+    hits = []
+    for seed in range(100, 100 + batches):
+        rng = np.random.default_rng(seed)
+        count = 0
+        for _ in range(cases):
+            theta, vol = rng.uniform(5.0, 85.0), 10.0 ** rng.uniform(1.0, 4.0)
+            z, r = barrel_outline(barrel.from_volume(vol, theta), rng=rng)
+            lo, hi = barrel.fit_profile(z, r, fiber_radius=1.0).interval("contact_angle")
+            count += lo <= theta <= hi
+        hits.append(count)
+    total = sum(hits) / (batches * cases)
+    se = np.sqrt(total * (1 - total) / (batches * cases))
+    print(f"{batches} more batches of {cases} (seeds 100..{99 + batches}): hits {hits}; "
+          f"pooled coverage {100 * total:.1f} +- {100 * se:.1f} %; batches with at least "
+          f"{int(np.ceil(0.93 * cases))}: {sum(h >= 0.93 * cases for h in hits)} / {batches}\n")
+
+
 def profile_fits(cases, repeat):
     rng = np.random.default_rng(15)
     rows = []
@@ -206,12 +226,16 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--cases", type=int, default=100)
+    parser.add_argument("--batches", type=int, default=0,
+                        help="further batches of --cases outlines for the coverage alone")
     parser.add_argument("--silhouettes", action="store_true")
     args = parser.parse_args()
     throughput(args.repeat)
     round_trip()
     sensitivity_table()
     profile_fits(args.cases, args.repeat)
+    if args.batches:
+        coverage_batches(args.batches, args.cases)
     if args.silhouettes:
         silhouettes()
 
