@@ -62,8 +62,8 @@ FOOT_SPACING = 0.25
 FOOT_STEPS = 2
 #: Points farther than OUTLIER_CUT robust standard deviations from the robust fit are outliers.
 OUTLIER_CUT = 3.0
-#: Variance of a unit normal truncated to [-OUTLIER_CUT, OUTLIER_CUT], 1 - 2 c phi(c)/(2 Phi(c) - 1):
-#: the kept residuals' mean square underestimates the noise variance by this factor.
+#: Variance of a unit normal truncated to [-c, c], c = OUTLIER_CUT: 1 - 2 c phi(c)/(2 Phi(c) - 1).
+#: The kept residuals' mean square underestimates the noise variance by this factor.
 TRUNCATED_VARIANCE = 1.0 - 2.0 * OUTLIER_CUT * np.exp(-0.5 * OUTLIER_CUT**2) / np.sqrt(2 * np.pi) \
     / erf(OUTLIER_CUT / np.sqrt(2.0))
 #: Tolerance of the robust stage, which only has to tell outliers from inliers (the final
@@ -180,8 +180,8 @@ def fit_profile(z, r, fiber_radius=None, sigma=None, shape_tol=SHAPE_TOL):
     fiber_radius : float, optional
         R in the unit of z and r; fitted (a nuisance parameter) when omitted, which needs
         points on the bare fiber beyond both contact lines (MIN_FIBER_POINTS each): the
-        drop's outline alone is a piece of an unduloid that any smaller fiber radius cuts at
-        some contact angle, so it cannot tell R, or theta, by itself.
+        drop's outline alone is a piece of a Delaunay curve (unduloid or nodoid) that any
+        smaller fiber radius cuts at some contact angle, so it cannot tell R, or theta.
     sigma : float or (N,) array_like, optional
         Measurement error of each point, normal to the outline [same unit]. When given, the
         standard errors take it as exact and the scatter is tested against it; otherwise the
@@ -229,7 +229,8 @@ def fit_profile(z, r, fiber_radius=None, sigma=None, shape_tol=SHAPE_TOL):
         sol.x[0] = _fold(sol.x[0])[0]
         nfev, converged = nfev + sol.nfev, sol.status > 0
         res = model.residuals(sol.x)
-        s_in = np.sqrt(np.sum(res[keep] ** 2) / max(keep.sum() - model.size, 1))
+        s_in = np.sqrt(np.sum(res[keep] ** 2) / max(keep.sum() - model.size, 1)
+                       / TRUNCATED_VARIANCE)
         new = np.abs(res) <= OUTLIER_CUT * s_in
         if np.array_equal(new, keep):
             break
@@ -243,7 +244,7 @@ def _check_fiber_seen(model, p, keep):
     """Raise unless enough kept points lie on the bare fiber beyond both contact lines.
 
     Without them the fiber radius is not determined: the meridian is a piece of a Delaunay
-    unduloid, and every radius below the outline's lowest point cuts that same curve at some
+    curve, and every radius below the outline's lowest point cuts that same curve at some
     contact angle, so (R, theta) slide along a valley of equal cost.
     """
     g = model.geometry(p)

@@ -5,7 +5,6 @@ From two of (wetted length, thickness, volume) by Carroll's inverse problem
 meridian (``barrel.fit_profile``).
 """
 
-import numpy as np
 import pandas as pd
 
 import barrel
