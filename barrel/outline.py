@@ -24,9 +24,10 @@ at a corner), dotted with the foot's velocity at fixed phi / phi_1.
 Fitting runs in three stages: a robust fit (scipy ``least_squares``, ``soft_l1`` loss), points
 farther than OUTLIER_CUT robust standard deviations (1.4826 median |residual|) are set aside, then
 plain least squares on the rest, repeated while that set changes (at most REFIT_ROUNDS times).
-The covariance is s^2 (J^T J)^-1 on the kept points, with s^2 = sum(res^2)/(N - p) divided by
-TRUNCATED_VARIANCE (the cut also removes the normal tails), or s = 1 when ``sigma`` is given
-(then the scatter is tested against it).
+The covariance is s^2 (J^T J)^-1 / TRUNCATED_VARIANCE on the kept points, with
+s^2 = sum(res^2)/(N - p) / TRUNCATED_VARIANCE (the cut also removes the normal tails), or s = 1
+when ``sigma`` is given (then the scatter is tested against it); the second factor is the
+efficiency of least squares with a hard cut at OUTLIER_CUT (the skipped mean's, 2.7 %).
 
 Not a barrel: a clamshell, or a barrel that sags under gravity, leaves residuals that change
 systematically along the outline and between its two sides. The kept residuals are grouped by
@@ -37,6 +38,8 @@ below FLAG_LEVEL, with a systematic misfit larger than ``shape_tol`` fiber radii
 References
 ----------
 B. J. Carroll, J. Colloid Interface Sci. 57, 488 (1976): the barrel's meridian.
+P. J. Huber, Robust Statistics (Wiley 1981), sec. 6.2: M-estimators of regression and their
+covariance.
 N. R. Draper, H. Smith, Applied Regression Analysis, 3rd ed. (Wiley 1998), sec. 2.1: the
 lack-of-fit test from replicated (here: neighbouring) observations.
 """
@@ -516,7 +519,10 @@ def _result(model, p, res, keep, sigma_given, shape_tol, converged, nfev, t0):
     chi2 = float(np.sum(res[keep] ** 2))
     scale2 = 1.0 if sigma_given else chi2 / max(dof, 1) / TRUNCATED_VARIANCE
     try:
-        cov_p = scale2 * np.linalg.inv(J.T @ J)
+        # least squares on residuals cut at c noise deviations is an M-estimator with
+        # psi(x) = x 1{|x| <= c}: its variance is E psi^2 P / E psi'^2 = 1 / TRUNCATED_VARIANCE
+        # times that of plain least squares on the kept points (Huber 1981, sec. 6.2)
+        cov_p = scale2 * np.linalg.inv(J.T @ J) / TRUNCATED_VARIANCE
     except np.linalg.LinAlgError:
         cov_p = np.full((model.size, model.size), np.nan)
     if dof < 1:

@@ -138,10 +138,15 @@ def test_interval_covers_the_true_angle():
 
 
 @pytest.mark.slow
-def test_interval_covers_the_true_angle_acceptance():
-    # the issue's acceptance figure: at least 93 of 100
-    hits, _, _, flags = coverage(100, seed=15)
-    assert hits >= 93 and flags <= 1
+def test_interval_coverage_over_500_outlines():
+    # the coverage itself, not one batch's luck: 5 batches of 100 (the issue asks for 93 of
+    # 100; at a true 95 % one batch in eight has fewer). Over 500 the binomial standard error
+    # is 1 %: a pooled coverage outside [93, 97] % means the intervals are wrong.
+    total = flags = 0
+    for seed in range(100, 105):
+        hits, _, _, flagged = coverage(100, seed)
+        total, flags = total + hits, flags + flagged
+    assert 465 <= total <= 485 and flags <= 1
 
 
 def test_sag_is_flagged_without_a_mesh():
