@@ -56,12 +56,12 @@ from .elliptic import Barrel, from_thickness
 from .inverse import THETA_MAX
 
 #: Nodes for the feet on the meridian: FOOT_SPACING apart in arc length [r] (at least FOOT_NODES,
-#: at most FOOT_NODES_MAX: the limit binds only beyond n ~ 600), and Newton steps on the Taylor
-#: model about the nearest. Its error ~ spacing^3 / 48 ~ 3e-4 of the foot, squared by the exact
-#: step, leaves residuals of exact points below 1e-8 r (tests/test_outline.py).
+#: at most FOOT_NODES_MAX: the limit binds only beyond n ~ 1200), and Newton steps on the Taylor
+#: model about the nearest. Its error ~ spacing^3 / 48 ~ 3e-3 of the foot, squared by the exact
+#: step, leaves residuals of exact points at rounding, 1e-14 r (tests/test_outline.py).
 FOOT_NODES = 32
 FOOT_NODES_MAX = 4096
-FOOT_SPACING = 0.25
+FOOT_SPACING = 0.5
 FOOT_STEPS = 2
 #: Points farther than OUTLIER_CUT robust standard deviations from the robust fit are outliers.
 OUTLIER_CUT = 3.0

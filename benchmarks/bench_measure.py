@@ -128,7 +128,7 @@ def coverage_batches(batches, cases):
             z, r = barrel_outline(barrel.from_volume(vol, theta), rng=rng)
             lo, hi = barrel.fit_profile(z, r, fiber_radius=1.0).interval("contact_angle")
             count += lo <= theta <= hi
-        hits.append(count)
+        hits.append(int(count))
     total = sum(hits) / (batches * cases)
     se = np.sqrt(total * (1 - total) / (batches * cases))
     print(f"{batches} more batches of {cases} (seeds 100..{99 + batches}): hits {hits}; "
