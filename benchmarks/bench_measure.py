@@ -12,7 +12,9 @@ Prints (markdown tables):
    of the fiber radius, 5 % outliers): coverage of the 95 % interval, its width, the error of
    ``barrel.fit_profile`` against the polynomial method on the same outlines, time per fit;
 5. with ``--batches B``: the coverage in B further batches (about 5 s per 100 outlines);
-6. with ``--silhouettes``: side views of clam3d drops (a Bo = 0 mesh barrel, sagging barrels,
+6. with ``--calibration FITS``: repeated fits of five barrels, their spread against the
+   reported standard error;
+7. with ``--silhouettes``: side views of clam3d drops (a Bo = 0 mesh barrel, sagging barrels,
    the validation clamshell) and whether the fit flags them (about a minute).
 """
 
@@ -136,6 +138,26 @@ def coverage_batches(batches, cases):
           f"{int(np.ceil(0.93 * cases))}: {sum(h >= 0.93 * cases for h in hits)} / {batches}\n")
 
 
+def calibration(fits):
+    """Spread of repeated fits of one barrel against the standard error they report."""
+    print(f"## calibration: {fits} noisy outlines of each barrel, std of the fitted theta / "
+          "mean reported se\n")
+    print("| V_R | theta [deg] | std of theta [deg] | mean se [deg] | ratio | bias / std |")
+    print("|---|---|---|---|---|---|")
+    for seed, (vol, theta) in enumerate([(100.0, 50.0), (15.0, 20.0), (12.0, 80.0),
+                                         (3000.0, 60.0), (5000.0, 10.0)]):
+        rng = np.random.default_rng(1000 + seed)
+        b = barrel.from_volume(vol, theta)
+        est = np.empty((fits, 2))
+        for k in range(fits):
+            fit = barrel.fit_profile(*barrel_outline(b, rng=rng), fiber_radius=1.0)
+            est[k] = fit.contact_angle, fit.contact_angle_se
+        std = est[:, 0].std(ddof=1)
+        print(f"| {vol:g} | {theta:g} | {std:.4f} | {est[:, 1].mean():.4f} | "
+              f"{std / est[:, 1].mean():.3f} | {(est[:, 0].mean() - theta) / std:+.2f} |")
+    print(f"\n(the ratio's own standard error is about {100 / np.sqrt(2 * fits):.0f} %)\n")
+
+
 def profile_fits(cases, repeat):
     rng = np.random.default_rng(15)
     rows = []
@@ -228,6 +250,8 @@ def main():
     parser.add_argument("--cases", type=int, default=100)
     parser.add_argument("--batches", type=int, default=0,
                         help="further batches of --cases outlines for the coverage alone")
+    parser.add_argument("--calibration", type=int, default=0, metavar="FITS",
+                        help="repeated fits per barrel for the standard-error calibration")
     parser.add_argument("--silhouettes", action="store_true")
     args = parser.parse_args()
     throughput(args.repeat)
@@ -236,6 +260,8 @@ def main():
     profile_fits(args.cases, args.repeat)
     if args.batches:
         coverage_batches(args.batches, args.cases)
+    if args.calibration:
+        calibration(args.calibration)
     if args.silhouettes:
         silhouettes()
 
