@@ -1,7 +1,8 @@
 """The ``fiberdrop`` command line.
 
 Exit status: 0 on success, 2 on bad input or a scene the toolkit does not model (one line on
-stderr, no traceback), 3 when a solve did not converge.
+stderr, no traceback), 3 when a solve did not converge (``measure``: when the outline is not a
+barrel).
 """
 
 import argparse
