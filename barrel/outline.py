@@ -85,9 +85,15 @@ SHAPE_TOL = 5e-3
 MIN_FIBER_POINTS = 3
 #: More than this fraction of outliers: most of the outline is not the fitted barrel.
 MAX_OUTLIER_FRACTION = 0.2
-#: Relative steps of the forward differences of the foot's position in theta [deg] and ln t.
+#: Steps of the forward differences of the foot's position in theta [deg] and ln t, used where
+#: 1 - m < VELOCITY_MIN_1MM (|a| < 1e-3 n; the analytic dF/dm would lose 6 digits or more).
 STEP_DEG = 1e-6
 STEP_LOG = 1e-7
+VELOCITY_MIN_1MM = 1e-6
+#: Steps of the central differences of the scalars (n, a, m, phi_1) in theta [deg] and ln t:
+#: truncation ~ step^2, rounding ~ 1e-16 / step, both about 1e-10.
+SCALAR_STEP_DEG = 1e-5
+SCALAR_STEP_LOG = 1e-5
 #: Bounds of the fit: theta [deg] and the thickness t = n - 1 [r].
 THETA_BOUNDS = (1e-3, THETA_MAX)
 THICKNESS_BOUNDS = (1e-4, 1e4)
@@ -375,15 +381,22 @@ def _meridian(theta_deg, eps):
 
 
 def _point(phi, n, a, m):
-    """Meridian point (z, r) at Carroll's angle phi, |phi| <= pi/2, reduced units.
+    """Meridian point (z, r) at Carroll's angle phi, |phi| <= pi/2, reduced units."""
+    return _point_integrals(phi, n, a, m)[:2]
 
-    z = n E(phi|m) + a F(phi|m) = (n + a) F - n m sin^3(phi) R_D / 3 with F = sin(phi) R_F
-    (Carlson's forms at (cos^2 phi, Delta^2, 1), DLMF 19.25.5, 19.25.9: one R_F and one R_D).
+
+def _point_integrals(phi, n, a, m):
+    """(z, r, F, J1) at Carroll's angle phi: the point and the integrals it is made of.
+
+    z = n E(phi|m) + a F(phi|m) = (n + a) F - n m J1, with F = sin(phi) R_F and
+    J1 = int sin^2 / Delta = sin^3(phi) R_D / 3 (Carlson's forms at (cos^2 phi, Delta^2, 1),
+    DLMF 19.25.5, 19.25.9: one R_F and one R_D).
     """
     s = np.sin(phi)
     x, y = np.cos(phi) ** 2, 1.0 - m * s * s
     F = s * elliprf(x, y, 1.0)
-    return (n + a) * F - n * m * s ** 3 * elliprd(x, y, 1.0) / 3.0, n * np.sqrt(y)
+    J1 = s ** 3 * elliprd(x, y, 1.0) / 3.0
+    return (n + a) * F - n * m * J1, n * np.sqrt(y), F, J1
 
 
 def _derivatives(phi, n, a, m):
@@ -422,7 +435,7 @@ class _Model:
         theta, eps, z0, R = self.unpack(p)
         n, a, m, phi1 = _meridian(theta, eps)
         zeta, rho = (self.z - z0) / R, self.rho / R
-        phi, zf, rf, dz, dr = _feet(zeta, rho, n, a, m, phi1)
+        phi, zf, rf, dz, dr, F, J1 = _feet(zeta, rho, n, a, m, phi1)
         speed = np.hypot(dz, dr)
         normal = np.stack([-dr / speed, dz / speed])
         gap = np.stack([zeta - zf, rho - rf])
@@ -438,7 +451,8 @@ class _Model:
         safe = np.where(d_arc == 0.0, 1.0, d_arc)
         unit = np.where(corner & (np.abs(d_arc) > 0.0), gap / safe, normal)
         geo = {"dist": dist * R, "phi": phi, "s": phi / phi1, "fiber": fiber, "unit": unit,
-               "foot": (zf, rf), "R": R, "theta": theta, "eps": eps}
+               "foot": (zf, rf), "R": R, "theta": theta, "eps": eps,
+               "tangent": (dz, dr), "integrals": (F, J1)}
         self._cache = (p.copy(), geo)
         return geo
 
@@ -450,11 +464,7 @@ class _Model:
         theta, eps, R = g["theta"], g["eps"], g["R"]
         zf, rf = g["foot"]
         ux, uy = g["unit"]
-        cols = []
-        for dth, deps, step in ((STEP_DEG, 0.0, STEP_DEG), (0.0, eps * STEP_LOG, STEP_LOG)):
-            n, a, m, phi1 = _meridian(theta + dth, eps + deps)
-            z2, r2 = _point(g["s"] * phi1, n, a, m)
-            cols.append(-R * (ux * (z2 - zf) + uy * (r2 - rf)) / step)
+        cols = [-R * (ux * vz + uy * vr) for vz, vr in _foot_velocities(g)]
         cols.append(-ux)  # d/d z0
         if self.free_r:
             cols.append(-R * (ux * zf + uy * rf))  # d/d ln R at fixed reduced foot
@@ -465,6 +475,47 @@ class _Model:
         if self.free_r:
             J[fib, 3] = -R
         return J * self.w[:, None]
+
+
+def _foot_velocities(g):
+    """d(z, r)/d(theta [deg]) and d(z, r)/d(ln t) of each foot at fixed phi / phi_1 (reduced).
+
+    With z = n E + a F, r = n Delta and phi = (phi / phi_1) phi_1, by the chain rule through
+    (n, a, m, phi_1), whose derivatives are central differences of scalars::
+
+        dE/dm = -J1 / 2,   dF/dm = (F - J1 - sin cos / Delta) / (2 (1 - m)),
+        dDelta/dm = -sin^2 / (2 Delta)
+
+    (DLMF 19.4.2 in m; E - F = -m J1). dF/dm cancels as m -> 1 (a -> 0: n cos(theta) = 1),
+    where the foot's velocity comes from forward differences of the exact point instead.
+    """
+    theta, eps = g["theta"], g["eps"]
+    n, a, m, phi1 = _meridian(theta, eps)
+    s_fix = g["s"]
+    if 1.0 - m < VELOCITY_MIN_1MM:
+        out = []
+        z0, r0 = g["foot"]
+        for dth, deps, step in ((STEP_DEG, 0.0, STEP_DEG), (0.0, eps * STEP_LOG, STEP_LOG)):
+            n2, a2, m2, p2 = _meridian(theta + dth, eps + deps)
+            z2, r2 = _point(s_fix * p2, n2, a2, m2)
+            out.append(((z2 - z0) / step, (r2 - r0) / step))
+        return out
+    phi = g["phi"]
+    F, J1 = g["integrals"]
+    dz_phi, dr_phi = g["tangent"]
+    sn, cs = np.sin(phi), np.cos(phi)
+    delta = np.sqrt(1.0 - m * sn * sn)
+    z_n, z_a = F - m * J1, F  # E and F
+    z_m = -0.5 * n * J1 + a * (F - J1 - sn * cs / delta) / (2.0 * (1.0 - m))
+    r_n, r_m = delta, -0.5 * n * sn * sn / delta
+    out = []
+    for dth, deps in ((SCALAR_STEP_DEG, 0.0), (0.0, SCALAR_STEP_LOG * eps)):
+        hi = np.array(_meridian(theta + dth, eps + deps))
+        lo = np.array(_meridian(theta - dth, eps - deps))
+        dn, da, dm, dphi1 = (hi - lo) / (2.0 * (dth + deps / eps))
+        out.append((z_n * dn + z_a * da + z_m * dm + dz_phi * s_fix * dphi1,
+                    r_n * dn + r_m * dm + dr_phi * s_fix * dphi1))
+    return out
 
 
 def _fold(theta):
@@ -479,7 +530,7 @@ def _fold(theta):
 
 def _feet(zeta, rho, n, a, m, phi1):
     """Each point's nearest meridian point: Carroll angle (clipped to [-phi_1, phi_1]), the
-    point (z, r) there and its phi-derivatives (dz, dr), all (N,)."""
+    point (z, r) there, its phi-derivatives (dz, dr) and its integrals F, J1, all (N,)."""
     # the meridian's speed is |dX/dphi| = n + a: nodes uniform in phi are uniform in arc length
     count = int(np.clip(np.ceil(2.0 * (n + a) * phi1 / FOOT_SPACING) + 1, FOOT_NODES,
                         FOOT_NODES_MAX))
@@ -500,15 +551,15 @@ def _feet(zeta, rho, n, a, m, phi1):
     phi = np.clip(nodes[j] + delta, -phi1, phi1)
     # one Newton step on the exact curve: the foot's error goes from the Taylor model's
     # ~spacing^3 to its square
-    z, r = _point(phi, n, a, m)
+    z, r, _, _ = _point_integrals(phi, n, a, m)
     dz, dr, ddz, ddr = _derivatives(phi, n, a, m)
     gz, gr = z - zeta, r - rho
     slope = dz * dz + dr * dr + gz * ddz + gr * ddr
     step = (gz * dz + gr * dr) / np.where(slope > 0, slope, dz * dz + dr * dr)
     phi = np.clip(phi - np.clip(step, -spacing, spacing), -phi1, phi1)
-    z, r = _point(phi, n, a, m)
+    z, r, F, J1 = _point_integrals(phi, n, a, m)
     dz, dr, _, _ = _derivatives(phi, n, a, m)
-    return phi, z, r, dz, dr
+    return phi, z, r, dz, dr, F, J1
 
 
 def _result(model, p, res, keep, sigma_given, shape_tol, converged, nfev, t0):

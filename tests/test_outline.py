@@ -49,10 +49,17 @@ def test_exact_points_have_zero_residual(volume, theta):
     assert np.abs(model.residuals(p)).max() <= 1e-12
 
 
-@pytest.mark.parametrize("volume, theta", [(300.0, 30.0), (50.0, 150.0)])
+# a = 0 (n cos theta = 1) at thickness 1 and 60 deg: the analytic foot velocity would cancel
+# there and forward differences take over; 60.1 deg is just past that switch
+@pytest.mark.parametrize("make", [lambda: barrel.from_volume(300.0, 30.0),
+                                  lambda: barrel.from_volume(50.0, 150.0),
+                                  lambda: barrel.from_thickness(1.0, 60.0),
+                                  lambda: barrel.from_thickness(1.0, 60.1)],
+                         ids=["V300-30", "V50-150", "a=0", "a=-0.002"])
 @pytest.mark.parametrize("free_r", [False, True])
-def test_jacobian_against_differences(volume, theta, free_r):
-    b = barrel.from_volume(volume, theta)
+def test_jacobian_against_differences(make, free_r):
+    b = make()
+    theta = b.contact_angle
     z, r = barrel_outline(b, noise=0.01, outliers=0.05, rng=np.random.default_rng(3))
     z = np.concatenate([z, [-0.5 * b.length - 2.0, 0.5 * b.length + 2.0]])
     r = np.concatenate([r, [1.0, -1.0]])  # two points on the bare fiber
@@ -68,9 +75,9 @@ def test_jacobian_against_differences(volume, theta, free_r):
         e = np.zeros(p.size)
         e[j] = h
         fd = (model.residuals(p + e) - model.residuals(p - e)) / (2 * h)
-        # forward differences at fixed foot (the envelope theorem) against central ones
-        # with the feet recomputed: 1e-5 of the column's size covers both truncations
-        # (measured 1e-6)
+        # the envelope theorem's derivative at fixed foot (analytic, or forward differences
+        # near a = 0) against central differences with the feet recomputed: 1e-5 of the
+        # column's size covers both (measured 1e-6 at most)
         err = np.abs(J[:, j] - fd)[smooth]
         assert err.max() <= 1e-5 * np.abs(fd).max()
 
