@@ -8,18 +8,7 @@ the thickness t = n - 1 (fitted as ln t), the axial position z0 of the apex plan
 given, the fiber radius R (fitted as ln R). A point's residual is its signed geometric distance to
 the silhouette (positive outside the liquid), divided by its measurement error sigma when given.
 
-The meridian in Carroll's angle phi (``barrel.elliptic``), k^2 = m = 1 - a^2/n^2::
-
-    r(phi) = n Delta,  z(phi) = n E(phi|m) + a F(phi|m),  Delta = sqrt(1 - m sin^2 phi),
-    |phi| <= phi_1,   sin^2 phi_1 = (n - c)/(n - a),  cos^2 phi_1 = sin^2 theta / ((n - c)(n - a))
-
-The meridian's speed |dX/dphi| is n + a (from the first integral), so nodes uniform in phi are
-uniform in arc length. Each point's foot starts at the nearest node (FOOT_SPACING apart), takes
-FOOT_STEPS Newton steps on the curve's second-order Taylor model about it and one on the exact
-curve. The residual inside the arc is the distance to the tangent line at the foot, whose error
-is of second order in the foot's; at a contact line it is the distance to that corner. The
-Jacobian comes from the envelope theorem: minus the unit normal (the unit vector to the point,
-at a corner), dotted with the foot's velocity at fixed phi / phi_1.
+The silhouette, the feet and the distances are ``barrel.silhouette``.
 
 Fitting runs in three stages: a robust fit (scipy ``least_squares``, ``soft_l1`` loss), points
 farther than OUTLIER_CUT robust standard deviations (1.4826 median |residual|) are set aside, then
@@ -49,20 +38,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.special import chdtrc, elliprd, elliprf, erf, fdtrc, stdtrit
+from scipy.special import chdtrc, erf, fdtrc, stdtrit
 
 from ._validate import as_float_array, check_range
 from .elliptic import Barrel, from_thickness
 from .inverse import THETA_MAX
+from .silhouette import THICKNESS_BOUNDS, Model, fold, meridian, point
 
-#: Nodes for the feet on the meridian: FOOT_SPACING apart in arc length [r] (at least FOOT_NODES,
-#: at most FOOT_NODES_MAX: the limit binds only beyond n ~ 1200), and Newton steps on the Taylor
-#: model about the nearest. Its error ~ spacing^3 / 48 ~ 3e-3 of the foot, squared by the exact
-#: step, leaves residuals of exact points at rounding, 1e-14 r (tests/test_outline.py).
-FOOT_NODES = 32
-FOOT_NODES_MAX = 4096
-FOOT_SPACING = 0.5
-FOOT_STEPS = 2
 #: Points farther than OUTLIER_CUT robust standard deviations from the robust fit are outliers.
 OUTLIER_CUT = 3.0
 #: Variance of a unit normal truncated to [-c, c], c = OUTLIER_CUT: 1 - 2 c phi(c)/(2 Phi(c) - 1).
@@ -85,20 +67,8 @@ SHAPE_TOL = 5e-3
 MIN_FIBER_POINTS = 3
 #: More than this fraction of outliers: most of the outline is not the fitted barrel.
 MAX_OUTLIER_FRACTION = 0.2
-#: Steps of the forward differences of the foot's position in theta [deg] and ln t, used where
-#: 1 - m < VELOCITY_MIN_1MM (|a| < 1e-3 n; the analytic dF/dm would lose 6 digits or more).
-STEP_DEG = 1e-6
-STEP_LOG = 1e-7
-VELOCITY_MIN_1MM = 1e-6
-#: Steps of the central differences of the scalars (n, a, m, phi_1) in theta [deg] and ln t:
-#: truncation ~ step^2, rounding ~ 1e-16 / step, both about 1e-10.
-SCALAR_STEP_DEG = 1e-5
-SCALAR_STEP_LOG = 1e-5
-#: Bounds of the fit: theta [deg] and the thickness t = n - 1 [r].
+#: Bounds of the fit: theta [deg] (the thickness's, THICKNESS_BOUNDS, are the silhouette's).
 THETA_BOUNDS = (1e-3, THETA_MAX)
-THICKNESS_BOUNDS = (1e-4, 1e4)
-
-_LOG_THICKNESS = tuple(np.log(THICKNESS_BOUNDS))
 
 #: Order of the rows and columns of ``ProfileFit.covariance``.
 PARAMETERS = ("contact_angle", "apex_radius", "volume", "center", "fiber_radius")
@@ -121,8 +91,8 @@ class ProfileFit:
     residuals : (N,) float, signed distance of each point to the fitted silhouette, positive
         outside the liquid [input unit]
     inliers : (N,) bool, points the final least squares used
-    noise : scatter of the kept residuals [input unit] (root mean square; sigma-weighted as
-        a factor when sigma is given)
+    noise : noise level of the kept residuals, corrected for the outlier cut [input unit];
+        when sigma is given, their root-mean-square ratio to it [-]
     lack_of_fit : p-value of the lack-of-fit F test [-] (NaN when too few bins)
     systematic : root mean square of the bin means of the residuals [fiber radii]
     side_offset : mean residual on the r >= 0 side minus the r < 0 side [input unit]
@@ -214,7 +184,7 @@ def fit_profile(z, r, fiber_radius=None, sigma=None, shape_tol=SHAPE_TOL):
     z, rr, R_given, w = _check(z, r, fiber_radius, sigma)
     rho = np.abs(rr)
     p0 = _start(z, rho, R_given)
-    model = _Model(z, rr, R_given, w)
+    model = Model(z, rr, R_given, w)
     lo = [THETA_BOUNDS[0], np.log(THICKNESS_BOUNDS[0]), -np.inf] + [-np.inf] * model.free_r
     hi = [THETA_BOUNDS[1], np.log(THICKNESS_BOUNDS[1]), np.inf] + [np.inf] * model.free_r
     bounds = (lo, hi)
@@ -235,7 +205,7 @@ def fit_profile(z, r, fiber_radius=None, sigma=None, shape_tol=SHAPE_TOL):
         sub = model.subset(keep)
         # unbounded Levenberg-Marquardt (MINPACK): theta folds back at 0 and 180 deg
         sol = least_squares(sub.residuals, sol.x, jac=sub.jacobian, x_scale="jac", method="lm")
-        sol.x[0] = _fold(sol.x[0])[0]
+        sol.x[0] = fold(sol.x[0])[0]
         nfev, converged = nfev + sol.nfev, sol.status > 0
         res = model.residuals(sol.x)
         s_in = np.sqrt(np.sum(res[keep] ** 2) / max(keep.sum() - model.size, 1)
@@ -360,206 +330,11 @@ def _start(z, rho, R_given):
     center = np.median(zs)
     length = 2.2 * np.percentile(np.abs(zs - center), 98) / R
     angles = np.linspace(1.0, 170.0, 35)
-    nn, a, m, phi1 = _meridian(angles, n - 1.0)
-    lengths = 2.0 * _point(phi1, nn, a, m)[0]
+    nn, a, m, phi1 = meridian(angles, n - 1.0)
+    lengths = 2.0 * point(phi1, nn, a, m)[0]
     theta = angles[np.argmin(np.abs(np.log(lengths / length)))]
     p = [theta, np.log(n - 1.0), center]
     return np.array(p + ([np.log(R)] if R_given is None else []))
-
-
-def _meridian(theta_deg, eps):
-    """n, a, m = k^2, phi_1 for thickness eps and contact angle [deg], cancellation-free."""
-    th = np.radians(theta_deg)
-    n = 1.0 + eps
-    omc = 2.0 * np.sin(0.5 * th) ** 2  # 1 - cos theta
-    nmc = eps + omc
-    npa = eps * (2.0 + eps) / nmc
-    nma = (eps * eps + 2.0 * n * omc) / nmc
-    a = (np.cos(th) * eps - omc) / nmc
-    phi1 = np.arctan2(np.sqrt(nmc / nma), np.sqrt(np.sin(th) ** 2 / (nmc * nma)))
-    return n, a, nma * npa / (n * n), phi1
-
-
-def _point(phi, n, a, m):
-    """Meridian point (z, r) at Carroll's angle phi, |phi| <= pi/2, reduced units."""
-    return _point_integrals(phi, n, a, m)[:2]
-
-
-def _point_integrals(phi, n, a, m):
-    """(z, r, F, J1) at Carroll's angle phi: the point and the integrals it is made of.
-
-    z = n E(phi|m) + a F(phi|m) = (n + a) F - n m J1, with F = sin(phi) R_F and
-    J1 = int sin^2 / Delta = sin^3(phi) R_D / 3 (Carlson's forms at (cos^2 phi, Delta^2, 1),
-    DLMF 19.25.5, 19.25.9: one R_F and one R_D).
-    """
-    s = np.sin(phi)
-    x, y = np.cos(phi) ** 2, 1.0 - m * s * s
-    F = s * elliprf(x, y, 1.0)
-    J1 = s ** 3 * elliprd(x, y, 1.0) / 3.0
-    return (n + a) * F - n * m * J1, n * np.sqrt(y), F, J1
-
-
-def _derivatives(phi, n, a, m):
-    """First and second phi-derivatives (dz, dr, d2z, d2r) of the meridian."""
-    s, c = np.sin(phi), np.cos(phi)
-    delta = np.sqrt(1.0 - m * s * s)
-    d_delta = -m * s * c / delta
-    dd_delta = -m * (c * c - s * s) / delta + m * s * c * d_delta / delta ** 2
-    return (n * delta + a / delta, n * d_delta,
-            (n - a / delta ** 2) * d_delta, n * dd_delta)
-
-
-class _Model:
-    """Residuals and Jacobian of the silhouette fit on a set of points."""
-
-    def __init__(self, z, r, R_given, w):
-        self.z, self.rho, self.upper, self.R_given, self.w = z, np.abs(r), r >= 0, R_given, w
-        self.free_r = int(R_given is None)
-        self.size = 3 + self.free_r
-        self._cache = None
-
-    def subset(self, keep):
-        r = np.where(self.upper, self.rho, -self.rho)
-        return _Model(self.z[keep], r[keep], self.R_given, self.w[keep])
-
-    def unpack(self, p):
-        """(theta [deg] folded into [0, 180], t, z0, R) of the parameter vector."""
-        # clipped against overflow where an unbounded step strays; such a fit is flagged
-        R = np.exp(np.clip(p[3], -700.0, 700.0)) if self.free_r else self.R_given
-        return _fold(p[0])[0], np.exp(np.clip(p[1], *_LOG_THICKNESS)), p[2], R
-
-    def geometry(self, p):
-        """Signed distances [input unit], feet, and what they lie on, for parameters p."""
-        if self._cache is not None and np.array_equal(self._cache[0], p):
-            return self._cache[1]
-        theta, eps, z0, R = self.unpack(p)
-        n, a, m, phi1 = _meridian(theta, eps)
-        zeta, rho = (self.z - z0) / R, self.rho / R
-        phi, zf, rf, dz, dr, F, J1 = _feet(zeta, rho, n, a, m, phi1)
-        speed = np.hypot(dz, dr)
-        normal = np.stack([-dr / speed, dz / speed])
-        gap = np.stack([zeta - zf, rho - rf])
-        along = np.sum(gap * normal, axis=0)
-        # inside the arc, the distance to the tangent line at the foot (second order in the
-        # foot's error, where |gap| is first order for points close to the curve); at a
-        # contact line (clipped foot), the distance to it
-        corner = np.abs(phi) >= phi1
-        d_arc = np.where(corner, np.where(along >= 0.0, 1.0, -1.0) * np.hypot(*gap), along)
-        half = _point(phi1, n, a, m)[0]
-        fiber = (np.abs(zeta) >= half) & (np.abs(rho - 1.0) < np.abs(d_arc))
-        dist = np.where(fiber, rho - 1.0, d_arc)
-        safe = np.where(d_arc == 0.0, 1.0, d_arc)
-        unit = np.where(corner & (np.abs(d_arc) > 0.0), gap / safe, normal)
-        geo = {"dist": dist * R, "phi": phi, "s": phi / phi1, "fiber": fiber, "unit": unit,
-               "foot": (zf, rf), "R": R, "theta": theta, "eps": eps,
-               "tangent": (dz, dr), "integrals": (F, J1)}
-        self._cache = (p.copy(), geo)
-        return geo
-
-    def residuals(self, p):
-        return self.geometry(p)["dist"] * self.w
-
-    def jacobian(self, p):
-        g = self.geometry(p)
-        theta, eps, R = g["theta"], g["eps"], g["R"]
-        zf, rf = g["foot"]
-        ux, uy = g["unit"]
-        cols = [-R * (ux * vz + uy * vr) for vz, vr in _foot_velocities(g)]
-        cols.append(-ux)  # d/d z0
-        if self.free_r:
-            cols.append(-R * (ux * zf + uy * rf))  # d/d ln R at fixed reduced foot
-        J = np.stack(cols, axis=1)
-        J[:, 0] *= _fold(p[0])[1]
-        fib = g["fiber"]
-        J[fib] = 0.0
-        if self.free_r:
-            J[fib, 3] = -R
-        return J * self.w[:, None]
-
-
-def _foot_velocities(g):
-    """d(z, r)/d(theta [deg]) and d(z, r)/d(ln t) of each foot at fixed phi / phi_1 (reduced).
-
-    With z = n E + a F, r = n Delta and phi = (phi / phi_1) phi_1, by the chain rule through
-    (n, a, m, phi_1), whose derivatives are central differences of scalars::
-
-        dE/dm = -J1 / 2,   dF/dm = (F - J1 - sin cos / Delta) / (2 (1 - m)),
-        dDelta/dm = -sin^2 / (2 Delta)
-
-    (DLMF 19.4.2 in m; E - F = -m J1). dF/dm cancels as m -> 1 (a -> 0: n cos(theta) = 1),
-    where the foot's velocity comes from forward differences of the exact point instead.
-    """
-    theta, eps = g["theta"], g["eps"]
-    n, a, m, phi1 = _meridian(theta, eps)
-    s_fix = g["s"]
-    if 1.0 - m < VELOCITY_MIN_1MM:
-        out = []
-        z0, r0 = g["foot"]
-        for dth, deps, step in ((STEP_DEG, 0.0, STEP_DEG), (0.0, eps * STEP_LOG, STEP_LOG)):
-            n2, a2, m2, p2 = _meridian(theta + dth, eps + deps)
-            z2, r2 = _point(s_fix * p2, n2, a2, m2)
-            out.append(((z2 - z0) / step, (r2 - r0) / step))
-        return out
-    phi = g["phi"]
-    F, J1 = g["integrals"]
-    dz_phi, dr_phi = g["tangent"]
-    sn, cs = np.sin(phi), np.cos(phi)
-    delta = np.sqrt(1.0 - m * sn * sn)
-    z_n, z_a = F - m * J1, F  # E and F
-    z_m = -0.5 * n * J1 + a * (F - J1 - sn * cs / delta) / (2.0 * (1.0 - m))
-    r_n, r_m = delta, -0.5 * n * sn * sn / delta
-    out = []
-    for dth, deps in ((SCALAR_STEP_DEG, 0.0), (0.0, SCALAR_STEP_LOG * eps)):
-        hi = np.array(_meridian(theta + dth, eps + deps))
-        lo = np.array(_meridian(theta - dth, eps - deps))
-        dn, da, dm, dphi1 = (hi - lo) / (2.0 * (dth + deps / eps))
-        out.append((z_n * dn + z_a * da + z_m * dm + dz_phi * s_fix * dphi1,
-                    r_n * dn + r_m * dm + dr_phi * s_fix * dphi1))
-    return out
-
-
-def _fold(theta):
-    """theta [deg] folded into [0, 180], and d(folded)/d(theta) = +-1.
-
-    The silhouette depends on theta only through cos theta and sin^2 theta, so it is even
-    about 0 and 180 deg: an unbounded optimizer may step past them and is folded back.
-    """
-    t = np.mod(theta, 360.0)
-    return (t, 1.0) if t <= 180.0 else (360.0 - t, -1.0)
-
-
-def _feet(zeta, rho, n, a, m, phi1):
-    """Each point's nearest meridian point: Carroll angle (clipped to [-phi_1, phi_1]), the
-    point (z, r) there, its phi-derivatives (dz, dr) and its integrals F, J1, all (N,)."""
-    # the meridian's speed is |dX/dphi| = n + a: nodes uniform in phi are uniform in arc length
-    count = int(np.clip(np.ceil(2.0 * (n + a) * phi1 / FOOT_SPACING) + 1, FOOT_NODES,
-                        FOOT_NODES_MAX))
-    nodes = np.linspace(-phi1, phi1, count)
-    zn, rn = _point(nodes, n, a, m)
-    j = np.argmin((zeta[:, None] - zn) ** 2 + (rho[:, None] - rn) ** 2, axis=1)
-    dz, dr, ddz, ddr = (v[j] for v in _derivatives(nodes, n, a, m))
-    ez, er = zn[j] - zeta, rn[j] - rho
-    spacing = nodes[1] - nodes[0]
-    delta = np.zeros(zeta.size)
-    for _ in range(FOOT_STEPS):
-        tz, tr = dz + ddz * delta, dr + ddr * delta
-        gz = ez + dz * delta + 0.5 * ddz * delta ** 2
-        gr = er + dr * delta + 0.5 * ddr * delta ** 2
-        slope = tz * tz + tr * tr + gz * ddz + gr * ddr
-        delta = delta - (gz * tz + gr * tr) / np.where(slope > 0, slope, tz * tz + tr * tr)
-        delta = np.clip(delta, -spacing, spacing)  # the nearest node's cell
-    phi = np.clip(nodes[j] + delta, -phi1, phi1)
-    # one Newton step on the exact curve: the foot's error goes from the Taylor model's
-    # ~spacing^3 to its square
-    z, r, _, _ = _point_integrals(phi, n, a, m)
-    dz, dr, ddz, ddr = _derivatives(phi, n, a, m)
-    gz, gr = z - zeta, r - rho
-    slope = dz * dz + dr * dr + gz * ddz + gr * ddr
-    step = (gz * dz + gr * dr) / np.where(slope > 0, slope, dz * dz + dr * dr)
-    phi = np.clip(phi - np.clip(step, -spacing, spacing), -phi1, phi1)
-    z, r, F, J1 = _point_integrals(phi, n, a, m)
-    dz, dr, _, _ = _derivatives(phi, n, a, m)
-    return phi, z, r, dz, dr, F, J1
 
 
 def _result(model, p, res, keep, sigma_given, shape_tol, converged, nfev, t0):

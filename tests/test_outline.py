@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import barrel
-from barrel import outline
+from barrel import silhouette
 from outlines import barrel_outline, mesh_silhouette
 
 # A spread of barrels: small and fat drops, low and high angles, an overhanging one.
@@ -18,7 +18,7 @@ def exact_points(b, num=100):
 
 
 def model_at(b, z, r):
-    model = outline._Model(np.asarray(z), np.asarray(r), 1.0, np.ones(np.size(z)))
+    model = silhouette.Model(np.asarray(z), np.asarray(r), 1.0, np.ones(np.size(z)))
     return model, np.array([b.contact_angle, np.log(b.thickness), 0.0])
 
 
@@ -63,7 +63,7 @@ def test_jacobian_against_differences(make, free_r):
     z, r = barrel_outline(b, noise=0.01, outliers=0.05, rng=np.random.default_rng(3))
     z = np.concatenate([z, [-0.5 * b.length - 2.0, 0.5 * b.length + 2.0]])
     r = np.concatenate([r, [1.0, -1.0]])  # two points on the bare fiber
-    model = outline._Model(z, r, None if free_r else 1.0, np.ones(z.size))
+    model = silhouette.Model(z, r, None if free_r else 1.0, np.ones(z.size))
     p = np.array([theta, np.log(b.thickness), 0.0] + ([0.0] if free_r else []))
     J = model.jacobian(p)
     g = model.geometry(p)
