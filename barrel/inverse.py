@@ -30,7 +30,7 @@ B. J. Carroll, J. Colloid Interface Sci. 57, 488 (1976): the barrel, and the con
 its length and thickness.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -355,11 +355,12 @@ def _assemble(forward, size, theta, shape):
     ok = np.isfinite(theta)
     if ok.all():
         b = forward(size, theta)
-        return Barrel(**{k: scalar_or_array(np.reshape(v, shape)) for k, v in vars(b).items()})
-    fields = {k: np.full(size.size, np.nan) for k in Barrel.__dataclass_fields__}
-    fields["has_inflection"] = np.zeros(size.size, dtype=bool)
+        return Barrel(**{f.name: scalar_or_array(np.reshape(getattr(b, f.name), shape))
+                          for f in fields(Barrel)})
+    values = {f.name: np.full(size.size, np.nan) for f in fields(Barrel)}
+    values["has_inflection"] = np.zeros(size.size, dtype=bool)
     if ok.any():
         b = forward(size[ok], theta[ok])
-        for k in fields:
-            fields[k][ok] = np.ravel(getattr(b, k))
-    return Barrel(**{k: scalar_or_array(v.reshape(shape)) for k, v in fields.items()})
+        for k in values:
+            values[k][ok] = np.ravel(getattr(b, k))
+    return Barrel(**{k: scalar_or_array(v.reshape(shape)) for k, v in values.items()})

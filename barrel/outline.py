@@ -34,7 +34,7 @@ lack-of-fit test from replicated (here: neighbouring) observations.
 """
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -359,7 +359,7 @@ def _result(model, p, res, keep, sigma_given, shape_tol, converged, nfev, t0):
     th = np.minimum(np.abs(theta + np.array([0, 0, 0, h, -h])), THETA_MAX)
     b = from_thickness(eps * np.exp([0.0, h, -h, 0.0, 0.0]), th)
     vol = b.volume
-    barrel = Barrel(**{k: np.ravel(v)[0].item() for k, v in vars(b).items()})
+    barrel = Barrel(**{f.name: np.ravel(getattr(b, f.name))[0].item() for f in fields(Barrel)})
     G = np.zeros((5, model.size))
     G[0, 0] = 1.0
     G[1, 1] = eps

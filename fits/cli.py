@@ -409,7 +409,9 @@ def _cmd_demo(args):
 
 
 def _cmd_measure(args):
-    from . import measure
+    import barrel
+
+    from . import measure, report
 
     if args.profile is None:
         for name in ("sigma", "plot"):
