@@ -126,12 +126,12 @@ def richardson(values, model_difference=None, extrapolate=True):
     d = q[-1] - q[-2]
     raw_error = abs(d) / ratio
     if len(q) == 2:
-        ok = (model_difference is not None and d != 0.0
-              and 1.0 / MODEL_BAND <= abs(d) / model_difference <= MODEL_BAND)
+        ok = bool(model_difference is not None and d != 0.0
+                  and 1.0 / MODEL_BAND <= abs(d) / model_difference <= MODEL_BAND)
         return LevelEstimate(q[-1], raw_error if ok else abs(d), False, None, ok)
     d_prev = q[-2] - q[-3]
     order = math.log2(abs(d_prev / d)) if d != 0.0 and d_prev != 0.0 else math.nan
-    asymptotic = (d * d_prev > 0.0 and ASYMPTOTIC_ORDER[0] <= order <= ASYMPTOTIC_ORDER[1])
+    asymptotic = bool(d * d_prev > 0.0 and ASYMPTOTIC_ORDER[0] <= order <= ASYMPTOTIC_ORDER[1])
     if not asymptotic:
         return LevelEstimate(q[-1], abs(d), False, order, False)
     r = q[-1] + d / ratio
@@ -194,8 +194,10 @@ def _describe(h, energy, extrapolated):
         return f"one level (h = {levels}): no a-posteriori estimate"
     how = ("Richardson extrapolation" if energy.extrapolated else "finest level")
     if energy.asymptotic is False:
-        how += ("; levels not yet in the asymptotic range (observed order "
-                f"{energy.order:.2f}): conservative bound |E_h - E_2h|")
+        seen = (f"observed order {energy.order:.2f}" if energy.order is not None else
+                "two levels off the error model")
+        how += (f"; levels not yet in the asymptotic range ({seen}): conservative bound "
+                "|E_h - E_2h|")
     elif energy.order is not None:
         how += f" (observed order {energy.order:.2f})"
     else:
@@ -204,10 +206,16 @@ def _describe(h, energy, extrapolated):
     return f"{how} from levels h = {levels}{extra}"
 
 
-def overlap(a, b):
-    """Whether two Equilibria's energy intervals (energy -+ energy_error) overlap; an unknown
-    (NaN) error counts as overlapping nothing only when both errors are known."""
+#: Energy intervals are widened by this factor when two states are compared: an estimate
+#: can run low on coarse levels (measured: 7 % low on the validation clamshell at accuracy
+#: 1e-2, two levels of observed ratio 3.85 instead of 4), and a verdict needs margin.
+COMPARE_SAFETY = 2.0
+
+
+def overlap(a, b, safety=COMPARE_SAFETY):
+    """Whether two Equilibria's energies are equal within their errors: |E_a - E_b| <=
+    safety (err_a + err_b). An unknown (NaN) error overlaps everything."""
     ea, eb = a.energy_error, b.energy_error
     if not (math.isfinite(ea) and math.isfinite(eb)):
-        return False
-    return abs(a.energy - b.energy) <= ea + eb
+        return True
+    return abs(a.energy - b.energy) <= safety * (ea + eb)

@@ -482,7 +482,7 @@ def _no_solution(states, values, parameter, value, target):
     return "failed", (value, target)
 
 
-def pressure_states(branch, count=3, step=None):
+def pressure_states(branch, count=4, step=None):
     """Continue a branch round a fold in the volume by pressure control.
 
     From the last state, the pressure keeps moving the way it moved along the branch; each
@@ -513,7 +513,7 @@ def pressure_states(branch, count=3, step=None):
     p = last.pressure
     for _ in range(count):
         p += p_step
-        res = minimise(mesh, energy, None, pressure=p, edge_length=branch.sizing, tol=1e-9,
+        res = minimise(mesh, energy, None, pressure=p, edge_length=branch.sizing, tol=1e-7,
                        max_newton_steps=60, upkeep_rounds=0, max_time=STATE_TIME)
         terms = closed_terms(res.mesh, energy)
         row = {"pressure": p, "volume": float(terms["volume"]),
@@ -524,8 +524,6 @@ def pressure_states(branch, count=3, step=None):
             row["lowest"] = st.eigenvalues[0]
             mesh = res.mesh
         out.append(row)
-        if not res.converged:
-            break
     return out
 
 

@@ -47,6 +47,8 @@ MAX_LOCATE = 24
 #: 4 pi / Bo (Lorenceau, Clanet and Quere): well below the fold (measured at 0.9 to 1.3 of it),
 #: where the pendant clamshell exists at every angle.
 DETACH_START = 0.3
+#: A fold's square-root fit may place it this far (relative) beyond the last state found.
+FOLD_REACH = 0.05
 #: Pressure-controlled states computed past a fold as its evidence.
 FOLD_EVIDENCE_STATES = 3
 
@@ -271,13 +273,12 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, accuracy, step, m
 
 
 def _fold_confirmed(past, last):
-    """Pressure-controlled states past the fold: converged, volume below the last state's,
-    lowest eigenvalue negative."""
+    """Some pressure-controlled state past the fold is converged with a volume below the last
+    state's and a negative lowest (volume-constrained) eigenvalue: the unstable side."""
     if not past or last is None:
         return False
-    good = [p for p in past if p["converged"]]
-    return bool(good) and all(p["volume"] < last.volume and p["lowest"] < -br.STABILITY_TOL
-                              for p in good[1:] or good)
+    return any(p["converged"] and p["volume"] < last.volume and p["lowest"] < 0.0
+               for p in past)
 
 
 @dataclass
@@ -342,12 +343,14 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves):
 
 
 def _pressure_step(branch, fine_branch):
-    """Pressure change per step to continue round a fold: the last pressure step of the
-    coarse branch (the finer branch may hold one state only)."""
-    states = branch.states
-    if len(states) < 2:
-        return None
-    return states[-1].pressure - states[-2].pressure
+    """Pressure change per step to continue round a fold: the finer branch's last step, else a
+    quarter of the coarse branch's (near a fold the pressure changes fast with the volume:
+    measured, two coarse steps past the last state no longer converge)."""
+    for states, share in ((fine_branch.states if fine_branch else (), 1.0),
+                          (branch.states, 0.25)):
+        if len(states) >= 2:
+            return share * (states[-1].pressure - states[-2].pressure)
+    return None
 
 
 @dataclass(frozen=True)
@@ -379,7 +382,9 @@ class Bracket:
 
     @property
     def halfwidth(self):
-        return 0.5 * abs(self.bad - self.good)
+        """Half the bracket, or half the distance from the good end to a fitted fold beyond
+        it, whichever is larger."""
+        return 0.5 * max(abs(self.bad - self.good), abs(self.value - self.good))
 
 
 def refine_end(evaluate, kind, good, bad, *, lowest_good=math.nan, lowest_bad=math.nan,
@@ -441,12 +446,17 @@ def refine_end(evaluate, kind, good, bad, *, lowest_good=math.nan, lowest_bad=ma
     return Bracket(good, bad, value, count, lowest_good, lowest_bad, tuple(history))
 
 
-def fold_from_eigenvalues(history, good, bad, points=4):
+def fold_from_eigenvalues(history, good, bad, points=4, reach=None):
     """Where the lowest eigenvalue of a branch goes to zero like sqrt(v* - v): the zero v* of
     a straight line fitted to lambda^2 on the ``points`` states nearest the bracket's good end
     (either side of the fold: states on its unstable side have lambda = -sqrt(...), the same
-    square). NaN with fewer than three such states or a zero farther than one bracket width
-    outside the bracket (the states are not yet close enough to the fold)."""
+    square).
+
+    A corrector can give up short of the fold (Newton's basin shrinks like the square root of
+    the distance), so the zero may lie past the bracket's bad end; it is accepted on the far
+    side of ``good`` within ``reach`` (default FOLD_REACH |good|, at least the bracket's
+    width). NaN with fewer than three states, a rising lambda^2, or a zero outside that range.
+    """
     pts = sorted(((float(v), float(lam)) for v, lam in history if math.isfinite(lam)),
                  key=lambda p: abs(p[0] - good))[:points]
     if len(pts) < 3:
@@ -454,11 +464,12 @@ def fold_from_eigenvalues(history, good, bad, points=4):
     v = np.array([p[0] for p in pts])
     lam2 = np.array([p[1] for p in pts]) ** 2
     slope, offset = np.polyfit(v, lam2, 1)
-    if slope == 0.0:
-        return math.nan
+    toward = math.copysign(1.0, bad - good)
+    if slope == 0.0 or slope * toward >= 0.0:
+        return math.nan  # lambda^2 does not fall towards the end: no fold in sight
     zero = -offset / slope
-    lo, hi = sorted((good, bad))
-    return float(zero) if lo - (hi - lo) <= zero <= hi + (hi - lo) else math.nan
+    reach = max(abs(bad - good), FOLD_REACH * abs(good)) if reach is None else reach
+    return float(zero) if 0.0 <= (zero - good) * toward <= reach else math.nan
 
 
 def _locate(scene, parameter, kind, near, tolerance, deadline, max_solves):
