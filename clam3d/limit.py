@@ -118,7 +118,7 @@ class Limit:
                                     if isinstance(v, (int, float, str, list, tuple, dict))}})
 
 
-def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, accuracy=1e-2,
+def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_length=None,
           method="auto", to=None, step=None, max_solves=120, max_time=1800.0):
     """Where the branch of ``scene``'s shape ends as ``parameter`` moves in ``direction``.
 
@@ -132,10 +132,10 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, accuracy=
         +1 or -1: the way the parameter moves.
     tolerance : float
         Relative tolerance of the located end (default 0.5 %), in (0, 0.2].
-    accuracy : float
-        Relative energy accuracy whose solve plan's first level is the working resolution
-        (clam3d.levels.plan: the coarsest level that resolves the drop); the end is located
-        there and again at half that edge length.
+    edge_length : float or clam3d.mesh.Sizing, optional
+        The working resolution [r]; default the first level a solve of the start would use
+        (clam3d.levels.plan: the coarsest level that resolves the drop, graded for large
+        drops). The end is located there and again at half that edge length.
     method : str
         "auto": exact where it exists (a barrel at Bo = 0, in volume or contact angle), else
         the mesh; "mesh": always the mesh (to check the exact limit).
@@ -171,7 +171,7 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, accuracy=
                          f"of the start's {parameter} = {origin:g}")
     if method == "auto" and _exact_applies(scene, parameter):
         return _exact_limit(scene, parameter, direction, bound, t0)
-    return _mesh_limit(scene, parameter, direction, bound, tolerance, accuracy, step,
+    return _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step,
                        max_solves, max_time, t0)
 
 
@@ -214,11 +214,12 @@ def _rollup_angle(volume):
                   xtol=1e-10)
 
 
-def _mesh_limit(scene, parameter, direction, bound, tolerance, accuracy, step, max_solves,
+def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step, max_solves,
                 max_time, t0):
     # the branch runs on the coarsest level a solve of the scene would start from; the end
     # is located there and on that mesh subdivided once
-    working = lv.plan(scene, accuracy=accuracy).first
+    working = (lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY).first if edge_length is None
+               else edge_length)
     branch = br.follow(scene, parameter, bound, step=step, edge_length=working,
                        max_solves=max_solves, max_time=max_time)
     solves = branch.solves
@@ -543,7 +544,7 @@ def _lowest(eq):
     return eq.eigenvalues[0] if eq is not None and eq.eigenvalues else math.nan
 
 
-def detachment_volume(contact_angle, bond, *, tolerance=0.01, accuracy=1e-2, start=None,
+def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, start=None,
                       max_solves=150, max_time=1800.0):
     """The largest drop a horizontal fiber holds: V_R at the fold of the pendant branch.
 
@@ -555,8 +556,8 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, accuracy=1e-2, sta
         Bond number rho g r^2 / gamma [-], > 0 (gravity across the fiber).
     tolerance : float
         Relative tolerance of the located fold (default 1 %).
-    accuracy : float
-        Energy accuracy of the start solve, which sets the working resolution.
+    edge_length : float or clam3d.mesh.Sizing, optional
+        Working resolution (clam3d.limit.limit).
     start : float, optional
         V_R at which the pendant branch starts (default DETACH_START x 4 pi / Bo).
     max_solves, max_time : int, float
@@ -583,7 +584,7 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, accuracy=1e-2, sta
                          f"got {bond!r}")
     v0 = DETACH_START * 4.0 * math.pi / bo if start is None else float(start)
     scene = Scene(v0, theta, bond=bo, shape="clamshell")
-    lim = limit(scene, "volume", +1, tolerance=tolerance, accuracy=accuracy,
+    lim = limit(scene, "volume", +1, tolerance=tolerance, edge_length=edge_length,
                 max_solves=max_solves, max_time=max_time)
     return replace(lim, reason=f"detachment of a pendant drop, theta {theta:g} deg, Bo {bo:g}: "
                                f"{lim.reason}")

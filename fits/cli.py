@@ -197,12 +197,11 @@ def _add_sweep_parsers(sub):
                          description="clam3d.detachment_volume at each (contact angle, Bond).")
     t.add_argument("--contact-angle", type=_values, required=True, metavar="DEG")
     t.add_argument("--bond", type=_values, required=True, metavar="BO")
-    t.add_argument("--accuracy", type=float, default=1e-3, help="solver accuracy (1e-3)")
     t.add_argument("--tolerance", type=float, default=0.01,
-                   help="relative uncertainty asked of each volume (0.01)")
+                   help="relative tolerance of each located volume (0.01)")
     t.add_argument("--max-time", type=float, metavar="S", help="wall-time budget per point [s]")
     t.set_defaults(grid=("contact_angle", "bond"),
-                   fixed=("accuracy", "tolerance", "max_time"))
+                   fixed=("tolerance", "max_time"))
 
     t = tasks.add_parser("barrel", parents=[common], help="Carroll's closed-form barrel, Bo = 0")
     t.add_argument("--volume", type=_values, required=True, metavar="V_R")

@@ -14,7 +14,7 @@ from .tasks import TASKS
 
 #: Columns of a detachment table, in order.
 COLUMNS = ("contact_angle", "bond", "volume", "uncertainty", "kind", "status", "reason",
-           "solves", "wall_time", "accuracy", "tolerance")
+           "solves", "wall_time", "tolerance")
 
 
 def _grid(name, values, positive=False, upper=None):
@@ -30,7 +30,7 @@ def _grid(name, values, positive=False, upper=None):
     return arr
 
 
-def detachment_points(contact_angles, bonds, *, accuracy=1e-3, tolerance=0.01, max_time=None):
+def detachment_points(contact_angles, bonds, *, tolerance=0.01, max_time=None):
     """The sweep points of a (contact angle x Bond number) grid, one dict each.
 
     Parameters
@@ -39,15 +39,16 @@ def detachment_points(contact_angles, bonds, *, accuracy=1e-3, tolerance=0.01, m
         Contact angles [deg], in [0, 180).
     bonds : array_like
         Bond numbers [-], > 0.
-    accuracy, tolerance : float
-        Passed to :func:`clam3d.detachment_volume` (part of each point's identity).
+    tolerance : float
+        Relative tolerance of each volume, passed to :func:`clam3d.detachment_volume` (part of
+        each point's identity).
     max_time : float, optional
         Wall-time budget of each point [s] (not part of its identity).
     """
     theta = _grid("contact_angles", contact_angles, upper=180.0)
     bo = _grid("bonds", bonds, positive=True)
-    return [{"contact_angle": float(t), "bond": float(b), "accuracy": accuracy,
-             "tolerance": tolerance, "max_time": max_time} for b in bo for t in theta]
+    return [{"contact_angle": float(t), "bond": float(b), "tolerance": tolerance,
+             "max_time": max_time} for b in bo for t in theta]
 
 
 def detachment_frame(frame):
@@ -63,7 +64,7 @@ def detachment_frame(frame):
     rows = frame[frame["task"] == "detach"] if len(frame) else frame
     out = pd.DataFrame({c: rows[c] if c in rows else pd.Series(dtype=object) for c in
                         ("contact_angle", "bond", "value", "uncertainty", "kind", "status",
-                         "reason", "solves", "wall_time", "accuracy", "tolerance")})
+                         "reason", "solves", "wall_time", "tolerance")})
     out = out.rename(columns={"value": "volume"})
     for c in ("contact_angle", "bond", "volume", "uncertainty", "wall_time"):
         out[c] = pd.to_numeric(out[c], errors="coerce")
@@ -71,7 +72,7 @@ def detachment_frame(frame):
 
 
 def detachment_table(contact_angles, bonds, *, store, workers=None, executor=None,
-                     accuracy=1e-3, tolerance=0.01, max_time=None, retry_failed=False,
+                     tolerance=0.01, max_time=None, retry_failed=False,
                      progress=True):
     """Detachment volumes over a grid, swept into ``store``; the grid's table.
 
@@ -85,7 +86,7 @@ def detachment_table(contact_angles, bonds, *, store, workers=None, executor=Non
         The sweep store (SQLite); points already in it are not run again.
     workers, executor, retry_failed, progress
         As :func:`fits.sweep`.
-    accuracy, tolerance, max_time
+    tolerance, max_time
         As :func:`detachment_points`.
 
     Returns
@@ -97,14 +98,13 @@ def detachment_table(contact_angles, bonds, *, store, workers=None, executor=Non
     Raises
     ------
     ValueError
-        Naming the parameter, for bad angles, Bond numbers, accuracy, tolerance or max_time.
+        Naming the parameter, for bad angles, Bond numbers, tolerance or max_time.
     NotImplementedError
         When clam3d has no detachment_volume.
     fits.sweep.SweepInterrupted
         On Ctrl-C (the store keeps what finished).
     """
-    points = detachment_points(contact_angles, bonds, accuracy=accuracy, tolerance=tolerance,
-                               max_time=max_time)
+    points = detachment_points(contact_angles, bonds, tolerance=tolerance, max_time=max_time)
     summary = sweep("detach", points, store=store, workers=workers, executor=executor,
                     progress=progress, retry_failed=retry_failed)
     task = TASKS["detach"]

@@ -224,10 +224,10 @@ def _provenance_section(store, frame, runs, detach):
             f"{v} ({n})" for v, n in versions.items()) + ". Hosts: " +
             ", ".join(sorted(frame["host"].dropna().unique())) + ".")
     if not detach.empty:
-        settings = detach.groupby(["accuracy", "tolerance"], dropna=False).size()
-        section.blocks.append("Detachment accuracy settings (accuracy, tolerance: points): " +
-                              "; ".join(f"{a:g}, {t:g}: {n}" for (a, t), n in
-                                        settings.items()) + ".")
+        settings = detach.groupby("tolerance", dropna=False).size()
+        section.blocks.append("Detachment settings (relative tolerance of the located fold: "
+                              "points): " + "; ".join(f"{t:g}: {n}" for t, n in
+                                                     settings.items()) + ".")
     if len(runs):
         shown = pd.DataFrame({
             "run": runs["id"].astype(str), "task": runs["task"],

@@ -187,7 +187,6 @@ def _check_detach(point):
     _angle(point)
     _positive(point, "bond")
     _positive(point, "tolerance")
-    _positive(point, "accuracy")
     _positive(point, "max_time", allow_none=True)
 
 
@@ -209,7 +208,7 @@ def detach_point(point):
     """
     import clam3d
 
-    options = {"tolerance": point["tolerance"], "accuracy": point["accuracy"]}
+    options = {"tolerance": point["tolerance"]}
     if point["max_time"] is not None:
         options["max_time"] = point["max_time"]
     limit = clam3d.detachment_volume(point["contact_angle"], point["bond"], **options)
@@ -256,7 +255,7 @@ TASKS = {
                             "edge_length": None, "max_time": None},
                   unkeyed=("max_time",), check=_check_solve),
     "detach": Task("detach", detach_point, required=("contact_angle", "bond"),
-                   defaults={"tolerance": 0.01, "accuracy": 1e-3, "max_time": None},
+                   defaults={"tolerance": 0.01, "max_time": None},
                    unkeyed=("max_time",), check=_check_detach, available=_detach_available),
     "sleep": Task("sleep", sleep_point, required=("index",),
                   defaults={"seconds": 0.1, "fail": False}, unkeyed=("seconds",),

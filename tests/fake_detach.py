@@ -27,8 +27,8 @@ class Limit:
     last: object = None
 
 
-def fake_detachment_volume(contact_angle, bond, *, tolerance=0.01, accuracy=1e-3, max_time=None):
-    CALLS.append((contact_angle, bond, tolerance, accuracy, max_time))
+def fake_detachment_volume(contact_angle, bond, *, tolerance=0.01, max_time=None):
+    CALLS.append((contact_angle, bond, tolerance, max_time))
     if contact_angle == 80.0 and bond == 0.0218:
         return Limit(math.nan, math.nan, "failed", False, "the fake fails here on purpose", 3,
                      0.01)

@@ -33,7 +33,7 @@ def test_table_holds_every_point_with_its_uncertainty_or_failure(tmp_path, fake)
     store = str(tmp_path / "runs.sqlite")
     table = run(store, max_time=120.0)
     assert len(table) == 40 and len(fake.CALLS) == 40
-    assert all(call[2:] == (0.01, 1e-3, 120.0) for call in fake.CALLS)  # settings passed on
+    assert all(call[2:] == (0.01, 120.0) for call in fake.CALLS)  # settings passed on
     failed = table[table["status"] != "ok"]
     assert len(failed) == 1 and failed.iloc[0]["kind"] == "failed"
     assert failed.iloc[0]["reason"] == "the fake fails here on purpose"
@@ -63,8 +63,8 @@ def test_rerun_skips_and_retry_reruns_only_the_failure(tmp_path, fake):
     assert fake.CALLS == [] and len(again) == 40
     run(store, retry_failed=True)
     assert [c[:2] for c in fake.CALLS] == [(80.0, 0.0218)]
-    other = run(store, accuracy=1e-4)  # a different accuracy is a different point
-    assert len(other) == 40 and set(other["accuracy"]) == {1e-4}
+    other = run(store, tolerance=0.005)  # a different tolerance is a different point
+    assert len(other) == 40 and set(other["tolerance"]) == {0.005}
 
 
 def test_bad_detachment_input(tmp_path, fake):
@@ -74,7 +74,6 @@ def test_bad_detachment_input(tmp_path, fake):
         (dict(contact_angles=[30.0], bonds=[0.0]), "bonds must be > 0"),
         (dict(contact_angles=[180.0], bonds=[0.01]), r"contact_angles must be in \[0, 180\)"),
         (dict(contact_angles=[np.nan], bonds=[0.01]), "contact_angles must be finite"),
-        (dict(contact_angles=[30.0], bonds=[0.01], accuracy=0.0), "accuracy must be"),
         (dict(contact_angles=[30.0], bonds=[0.01], tolerance=-1.0), "tolerance must be"),
         (dict(contact_angles=[30.0], bonds=[0.01], max_time=0.0), "max_time must be"),
     ]:
@@ -97,7 +96,7 @@ def test_the_detach_wrapper_keeps_a_summary_of_the_last_equilibrium(monkeypatch)
     last = clam3d.solve(clam3d.Scene(37.8, 30.0))
 
     def limit(contact_angle, bond, **options):
-        assert options == {"tolerance": 0.01, "accuracy": 1e-3}  # no max_time when not given
+        assert options == {"tolerance": 0.01}  # no max_time when not given
         return fake_detach.Limit(100.0, 0.5, "fold", True, "a fold", 7, 1.5, last)
 
     monkeypatch.setattr(clam3d, "detachment_volume", limit, raising=False)

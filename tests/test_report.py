@@ -204,7 +204,7 @@ def test_provenance_names_the_runs_and_settings(report):
     _, _, page = report
     runs = page.tables["runs"]
     assert len(runs) == 2 and runs[1][1] == "detach" and runs[1][6] == "40"
-    assert any("(accuracy, tolerance: points): 0.001, 0.01: 40." in p for p in page.paragraphs)
+    assert any("located fold: points): 0.01: 40." in p for p in page.paragraphs)
 
 
 def test_report_cli_and_its_bad_input(store, tmp_path, capsys):
