@@ -3,11 +3,12 @@
     fits.sweep(task, points, store=...)      run a task over points, resumable (fits/sweep.py)
     fits.load(store)                         the stored points as a DataFrame
     fits.detachment_table(thetas, bonds, store=...)   V_R,critical over a grid
+    fits.morphology_map(bond, thetas, store=...)      barrel / clamshell limits, equal energy
 """
 
 from .sweep import load, sweep
 
-__all__ = ["detachment_table", "load", "sweep"]
+__all__ = ["detachment_table", "load", "morphology_map", "sweep"]
 
 
 def __getattr__(name):
@@ -16,4 +17,8 @@ def __getattr__(name):
         from .detachment import detachment_table
 
         return detachment_table
+    if name == "morphology_map":
+        from .maps import morphology_map
+
+        return morphology_map
     raise AttributeError(f"module 'fits' has no attribute {name!r}")

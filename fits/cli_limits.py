@@ -1,4 +1,4 @@
-"""``fiberdrop limit`` and ``fiberdrop detach``: where a branch ends, on the command line.
+"""``fiberdrop limit``, ``fiberdrop detach`` and ``fiberdrop map``: where branches end.
 
 Exit status as for the rest of the command line: 0 when the end was located, 2 on bad input
 (one line naming the parameter), 3 when it was not located to the tolerance or the branch
@@ -51,6 +51,28 @@ def add_commands(sub):
     _outputs(p)
     p.set_defaults(func=_cmd_detach)
 
+    p = sub.add_parser(
+        "map", help="morphology map at one Bond number: barrel and clamshell limits, equal "
+        "energy, regimes",
+        description="The (theta, V_R) map at one Bo: where barrels and clamshells are stable "
+        "and which is preferred. Points run as a resumable sweep (rerun the same command to "
+        "continue); map.csv and map.png are written into --out.")
+    p.add_argument("--bond", type=float, required=True, help="Bond number (>= 0)")
+    p.add_argument("--contact-angle", type=_values, default=[10.0 + 5.0 * k for k in range(15)],
+                   metavar="DEG", help="angles: 10,20,30 or start:stop:step (default 10:80:5)")
+    p.add_argument("--volume-min", type=float, default=2.0)
+    p.add_argument("--volume-max", type=float, default=1000.0)
+    p.add_argument("--tolerance", type=float, default=0.02,
+                   help="relative tolerance of every crossing (default 0.02)")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes")
+    p.add_argument("--store", metavar="PATH",
+                   help="sweep store (default DIR/map-bo<BOND>.sqlite)")
+    p.add_argument("--out", default="fiberdrop-map", metavar="DIR")
+    p.add_argument("--max-time", type=float, default=None, metavar="S",
+                   help="wall-time budget per point [s]")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_cmd_map)
+
 
 def _outputs(p):
     p.add_argument("--json", metavar="PATH", help="write the result as JSON")
@@ -76,6 +98,36 @@ class _Progress:
     def close(self):
         if self.active:
             self.stream.write("\r" + " " * 60 + "\r")
+
+
+def _values(text):
+    from .cli import _values as parse
+
+    return parse(text)
+
+
+def _cmd_map(args):
+    import os
+
+    from .figures import png
+    from .maps import morphology_map
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    os.makedirs(args.out, exist_ok=True)
+    store = args.store or os.path.join(args.out, f"map-bo{args.bond:g}.sqlite")
+    mmap = morphology_map(args.bond, args.contact_angle, (args.volume_min, args.volume_max),
+                          store=store, tolerance=args.tolerance, workers=args.workers,
+                          max_time=args.max_time, progress=not args.no_progress)
+    csv = mmap.to_csv(os.path.join(args.out, "map.csv"))
+    with open(os.path.join(args.out, "map.png"), "wb") as fh:
+        fh.write(png(mmap.figure()))
+    frame = mmap.to_frame().drop(columns=["reason"])
+    print(frame.to_string(index=False, float_format=lambda v: f"{v:.5g}"))
+    for note in mmap.failures:
+        print(f"failed: {note}", file=sys.stderr)
+    print(f"wrote {csv} and {args.out}/map.png ({mmap.wall_time:.0f} s; store {store})")
+    return EXIT_NOT_LOCATED if mmap.failures else EXIT_OK
 
 
 def _cmd_limit(args):

@@ -142,3 +142,84 @@ def map_figure(maps):
         ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+#: Regime colours of a morphology map (fits.maps.REGIMES).
+REGIME_COLOURS = {"barrel only": "#9ecae1", "clamshell only": "#fdae6b",
+                  "both (barrel preferred)": "#c7e9c0", "both (clamshell preferred)": "#a1d99b",
+                  "none": "#eeeeee", "both (unknown preferred)": "#d9d9d9"}
+CURVE_STYLES = {"barrel limit": ("C0", "o"), "clamshell limit": ("C1", "s"),
+                "equal energy": ("k", "^")}
+
+
+def morphology_map_figure(mmap, ax=None):
+    """One Bond number's map: theta across, V_R up (log), regimes shaded and labelled, every
+    located crossing with its error bar (re-entrant curves show as several points per angle).
+
+    Parameters
+    ----------
+    mmap : fits.maps.MorphologyMap
+    ax : matplotlib Axes, optional
+    """
+    plt = _pyplot()
+    fig = None
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 5))
+    angles = np.array(sorted(mmap.contact_angles))
+    lo, hi = mmap.volumes
+    v = np.exp(np.linspace(np.log(lo), np.log(hi), 120))
+    names = sorted(REGIME_COLOURS)
+    if len(angles) > 1:
+        edges = np.concatenate([[angles[0] - 0.5 * (angles[1] - angles[0])],
+                                0.5 * (angles[1:] + angles[:-1]),
+                                [angles[-1] + 0.5 * (angles[-1] - angles[-2])]])
+    else:
+        edges = np.array([angles[0] - 2.5, angles[0] + 2.5])
+    grid = np.array([[names.index(mmap.regime(t, x)) for t in angles] for x in v])
+    from matplotlib.colors import ListedColormap
+
+    cmap = ListedColormap([REGIME_COLOURS[n] for n in names])
+    ax.pcolormesh(edges, v, grid, cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5,
+                  shading="flat")
+    for curve, (colour, marker) in CURVE_STYLES.items():
+        pts = [c for c in mmap.crossings if c.curve == curve and np.isfinite(c.volume)]
+        if pts:
+            ax.errorbar([c.contact_angle for c in pts], [c.volume for c in pts],
+                        yerr=[c.uncertainty for c in pts], fmt=marker, color=colour, ms=4,
+                        capsize=2, lw=1, label=curve)
+    present = sorted({mmap.regime(t, x) for t in angles for x in v})
+    from matplotlib.patches import Patch
+
+    handles, labels = ax.get_legend_handles_labels()
+    handles += [Patch(color=REGIME_COLOURS[n]) for n in present]
+    labels += present
+    ax.legend(handles, labels, fontsize=7, loc="upper left")
+    ax.set_yscale("log")
+    ax.set_ylim(lo, hi)
+    ax.set_xlabel("contact angle theta [deg]")
+    ax.set_ylabel("reduced volume V_R [-]")
+    ax.set_title(f"morphology map, Bo = {mmap.bond:g}", fontsize=9)
+    return fig if fig is not None else ax.figure
+
+
+def maps_overlay_figure(maps, curve):
+    """One curve of several maps overlaid (the seed's Figs. 5 and 6): V_R against theta per
+    Bond number, with error bars."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    colours = _colours(sorted(m.bond for m in maps))
+    for m in sorted(maps, key=lambda m: m.bond):
+        pts = sorted((c for c in m.crossings if c.curve == curve and np.isfinite(c.volume)),
+                     key=lambda c: (c.contact_angle, c.volume))
+        if pts:
+            ax.errorbar([c.contact_angle for c in pts], [c.volume for c in pts],
+                        yerr=[c.uncertainty for c in pts], fmt="o", ms=4, capsize=2,
+                        color=colours[m.bond], label=f"Bo = {m.bond:g}")
+    ax.set_yscale("log")
+    ax.set_xlabel("contact angle theta [deg]")
+    ax.set_ylabel("reduced volume V_R [-]")
+    ax.set_title(curve, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

@@ -21,14 +21,15 @@ Registered tasks (:data:`TASKS`):
   uncertainty: the Richardson estimate of the finest level's energy error when the mesh solver
   ran two levels or more).
 - "detach": :func:`clam3d.detachment_volume` (value: V_R,critical [-] and its uncertainty).
+- "map": one curve of a morphology map at one contact angle (:func:`fits.maps.map_point`;
+  value: the first crossing's V_R [-], all of them in ``crossings``).
 - "sleep": waits, then returns its index; never physics. It exercises the machinery (resume
   after a kill, interrupts, the Dask path) at a controlled speed.
 
-Morphology maps belong in the same store as rows of a task "map" (the lead's
-``fits.morphology_map``): inputs ``bond`` [-], ``contact_angle`` [deg] and ``curve`` (str:
-"barrel limit", "clamshell limit", "equal energy", ...), value the curve's V_R [-] with its
-uncertainty, and output ``kind`` (how that end was located). :mod:`fits.reporting` reads such
-rows; registering the task is one :class:`Task` entry in :data:`TASKS`.
+Morphology maps (:func:`fits.morphology_map`) are rows of the task "map": inputs ``bond``
+[-], ``contact_angle`` [deg] and ``curve`` ("barrel limit", "clamshell limit", "equal
+energy"), value the curve's first V_R [-] with its uncertainty, outputs ``kind`` (how it was
+located), ``crossings`` (every crossing) and ``windows`` (the stable windows of a limit).
 """
 
 import math
@@ -227,6 +228,22 @@ def detach_point(point):
             "last": last}
 
 
+def _check_map(point):
+    from .maps import map_points
+
+    map_points(point["bond"], [point["contact_angle"]],
+               (point["volume_min"], point["volume_max"]), tolerance=point["tolerance"],
+               curves=(point["curve"],))
+    _positive(point, "max_time", allow_none=True)
+
+
+def map_point(point):
+    """A morphology-map point (fits.maps.map_point): one curve at one contact angle."""
+    from .maps import map_point as compute
+
+    return compute(point)
+
+
 def _check_sleep(point):
     if not isinstance(point["index"], float):
         raise ValueError(f"index must be a number, got {point['index']!r}")
@@ -257,6 +274,10 @@ TASKS = {
     "detach": Task("detach", detach_point, required=("contact_angle", "bond"),
                    defaults={"tolerance": 0.01, "max_time": None},
                    unkeyed=("max_time",), check=_check_detach, available=_detach_available),
+    "map": Task("map", map_point, required=("bond", "contact_angle", "curve"),
+                defaults={"volume_min": 2.0, "volume_max": 1000.0, "tolerance": 0.02,
+                          "max_time": None},
+                unkeyed=("max_time",), check=_check_map),
     "sleep": Task("sleep", sleep_point, required=("index",),
                   defaults={"seconds": 0.1, "fail": False}, unkeyed=("seconds",),
                   check=_check_sleep),

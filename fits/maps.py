@@ -1,0 +1,435 @@
+"""Morphology maps: where barrels and clamshells are stable in the (theta, V_R) plane at one Bo.
+
+For each contact angle the map locates (DESIGN.md section 4, the seed's Figs. 3, 5, 6):
+
+- the **barrel limit**: the ends of the volume windows in which a barrel is a stable
+  equilibrium (barrel -> clamshell below or above them). At Bo = 0 it is exact: the roll-up
+  volume (barrel.rollup_volume), stable above it. With gravity across the fiber the barrel
+  sags, and its window comes from the mesh: from a stable barrel the branch is followed down
+  and up in volume to its ends (clam3d.limit), each with its kind and uncertainty;
+- the **clamshell limit**: the same for the clamshell (clamshell -> barrel when its contact
+  line closes round the fiber; a fold at detachment);
+- the **equal-energy line**: the volumes where the two shapes' energies are equal, located
+  from energies with error bars (a sign change of E_clamshell - E_barrel, bisected in log V
+  until the bracket meets the tolerance; where the difference is within the errors the
+  energies are refined first).
+
+Every curve may be crossed more than once as V_R grows (re-entrance): a window is searched
+from every stable start on a grid of volumes that no earlier window covers, and the energy
+difference is sampled over the whole range. Between the curves, at each volume, the regime is
+"barrel only", "clamshell only", "both (barrel preferred)", "both (clamshell preferred)" or
+"none" (no stable state: past detachment, or neither shape stable).
+
+The points are tasks of fits.sweep (task "map": one row per contact angle and curve, resumable,
+on local processes or a Dask cluster).
+"""
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+CURVES = ("barrel limit", "clamshell limit", "equal energy")
+REGIMES = ("barrel only", "clamshell only", "both (barrel preferred)",
+           "both (clamshell preferred)", "none")
+#: Default volume range of a map [-].
+VOLUMES = (2.0, 1000.0)
+#: Stable starts are looked for on this many log-spaced volumes of the range.
+START_GRID = 7
+#: The energy difference is sampled on this many log-spaced volumes of the range.
+ENERGY_GRID = 8
+#: Accuracy of the energies compared, and the finest they are refined to when the
+#: difference is within their errors.
+ENERGY_ACCURACY = 1e-3
+ENERGY_FLOOR = 1e-5
+#: Accuracy of the solves that test a start for stability.
+START_ACCURACY = 1e-2
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """One point of a map curve.
+
+    Attributes
+    ----------
+    curve : str
+        One of CURVES.
+    contact_angle : float [deg]
+    volume : float
+        V_R of the crossing [-] (NaN for a stated failure).
+    uncertainty : float
+        Its uncertainty [-].
+    kind : str
+        How it was located: "lost stability", "fold", "topological change" (clam3d.limit),
+        "exact" (the roll-up at Bo = 0), "equal energy", or "failed".
+    stable_side : str
+        For a limit: "above" or "below", the side on which the shape is stable; for the
+        equal-energy line, the shape preferred above it ("barrel" / "clamshell").
+    reason : str
+    """
+
+    curve: str
+    contact_angle: float
+    volume: float
+    uncertainty: float
+    kind: str
+    stable_side: str
+    reason: str = ""
+
+    def to_dict(self):
+        return {"curve": self.curve, "contact_angle": self.contact_angle,
+                "volume": self.volume, "uncertainty": self.uncertainty, "kind": self.kind,
+                "stable_side": self.stable_side, "reason": self.reason}
+
+
+def _scene(volume, theta, bond, shape):
+    import clam3d
+
+    return clam3d.Scene(float(volume), float(theta), bond=float(bond), shape=shape)
+
+
+def _grid(lo, hi, count):
+    return np.exp(np.linspace(math.log(lo), math.log(hi), count))
+
+
+def _is_stable(volume, theta, bond, shape):
+    """Whether the scene's shape converges as itself and is stable (a cheap solve)."""
+    import clam3d
+
+    eq = clam3d.solve_mesh(_scene(volume, theta, bond, shape), accuracy=START_ACCURACY,
+                           max_time=120.0)
+    return eq.converged and eq.stable is True and eq.morphology == shape
+
+
+def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0):
+    """The ends of the volume windows in which ``shape`` is stable, within ``volumes``.
+
+    Returns
+    -------
+    crossings : list of Crossing
+        Each window's ends inside the range (a window reaching past the range has no end
+        there), ordered by volume.
+    windows : list of (float, float)
+        The windows [V_lo, V_hi] (the range's bounds where they reach past it).
+    note : str
+        What was found, in words.
+    """
+    import barrel
+    import clam3d
+
+    curve = f"{shape} limit"
+    lo, hi = volumes
+    if shape == "barrel" and bond == 0.0:
+        try:
+            v = barrel.rollup_volume(theta)
+        except ValueError as exc:
+            return [], [], f"no stable barrel at any volume: {exc}"
+        if v >= hi:
+            return [], [], f"the barrel is stable only above V_R = {v:.6g}, past the range"
+        crossing = Crossing(curve, theta, v, 1e-10 * v, "exact", "above",
+                            "the barrel's roll-up (barrel.rollup_volume)")
+        return ([crossing] if v > lo else []), [(max(lo, v), hi)], "exact at Bo = 0"
+    t0 = time.perf_counter()
+    crossings, windows, tried = [], [], []
+    for start in _grid(lo, hi, START_GRID)[1:-1]:
+        if any(a <= start <= b for a, b in windows) or time.perf_counter() - t0 > max_time:
+            continue
+        tried.append(start)
+        if not _is_stable(start, theta, bond, shape):
+            continue
+        window = [lo, hi]
+        for direction, bound in ((-1, lo), (+1, hi)):
+            lim = clam3d.limit(_scene(start, theta, bond, shape), "volume", direction,
+                               to=bound, tolerance=tolerance,
+                               max_time=max(60.0, max_time - (time.perf_counter() - t0)))
+            if lim.kind == "none":
+                continue
+            side = "above" if direction < 0 else "below"
+            if lim.kind == "failed" or not math.isfinite(lim.value):
+                crossings.append(Crossing(curve, theta, math.nan, math.nan, "failed", side,
+                                          lim.reason))
+                continue
+            crossings.append(Crossing(curve, theta, lim.value, lim.uncertainty, lim.kind,
+                                      side, lim.reason))
+            window[0 if direction < 0 else 1] = lim.value
+        windows.append(tuple(window))
+    note = (f"stable windows {[(round(a, 4), round(b, 4)) for a, b in windows]} from starts "
+            f"{[round(s, 3) for s in tried]}" if windows else
+            f"no stable {shape} among the starts V_R = {[round(s, 3) for s in tried]}")
+    return sorted(crossings, key=lambda c: (math.isnan(c.volume), c.volume)), windows, note
+
+
+def _energy(volume, theta, bond, shape, accuracy):
+    """(energy, error) of the shape at this volume, or None when it is not an equilibrium of
+    that shape (it turned into the other or did not converge)."""
+    import clam3d
+
+    eq = clam3d.solve(_scene(volume, theta, bond, shape), accuracy=accuracy, max_time=300.0)
+    if not eq.converged or eq.morphology != shape:
+        return None
+    return eq.energy, eq.energy_error
+
+
+def _difference(volume, theta, bond, accuracy=ENERGY_ACCURACY):
+    """E_clamshell - E_barrel and its error at a volume, refined while they are equal within
+    the errors (clam3d.accuracy.COMPARE_SAFETY) down to ENERGY_FLOOR; None where either
+    shape has no equilibrium."""
+    from clam3d.accuracy import COMPARE_SAFETY
+
+    while True:
+        b = _energy(volume, theta, bond, "barrel", accuracy)
+        c = _energy(volume, theta, bond, "clamshell", accuracy)
+        if b is None or c is None:
+            return None
+        diff, err = c[0] - b[0], b[1] + c[1]
+        if abs(diff) > COMPARE_SAFETY * err or accuracy / 10.0 < ENERGY_FLOOR:
+            return diff, err
+        accuracy /= 10.0
+
+
+def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0):
+    """Volumes where E_barrel = E_clamshell within ``volumes``: list of Crossing.
+
+    The difference is sampled on ENERGY_GRID log-spaced volumes where both shapes are
+    equilibria; each sign change is bisected in log V until the bracket is within
+    ``tolerance``. The uncertainty is the bracket's half-width plus the shift the energies'
+    errors allow, err / |d(E_c - E_b)/dV|.
+    """
+    t0 = time.perf_counter()
+    samples = []
+    for v in _grid(*volumes, ENERGY_GRID):
+        d = _difference(v, theta, bond)
+        if d is not None:
+            samples.append((v, d))
+    out = []
+    for (va, (da, ea)), (vb, (db, eb)) in zip(samples, samples[1:]):
+        if da * db >= 0.0 or time.perf_counter() - t0 > max_time:
+            continue
+        lo, dlo, hi, dhi = va, da, vb, db
+        while hi / lo - 1.0 > tolerance and time.perf_counter() - t0 < max_time:
+            mid = math.sqrt(lo * hi)
+            d = _difference(mid, theta, bond)
+            if d is None:
+                break
+            if d[0] * dlo > 0.0:
+                lo, dlo = mid, d[0]
+            else:
+                hi, dhi = mid, d[0]
+        slope = (dhi - dlo) / (hi - lo)
+        # the zero of the line through the bracket's ends
+        v_eq = lo - dlo / slope
+        shift = max(ea, eb) / abs(slope) if slope else math.inf
+        above = "clamshell" if dhi < 0.0 else "barrel"
+        out.append(Crossing("equal energy", theta, v_eq, 0.5 * (hi - lo) + shift,
+                            "equal energy", above,
+                            f"E_clamshell - E_barrel changes sign in [{lo:.6g}, {hi:.6g}] "
+                            f"({dlo:+.3g} to {dhi:+.3g}, errors ~{max(ea, eb):.2g})"))
+    return out
+
+
+def map_point(point):
+    """Task "map": one curve at one contact angle (fits.tasks). Value: the first crossing's
+    V_R with its uncertainty; ``crossings``: every crossing (re-entrance); ``windows``: the
+    stable windows of a limit curve."""
+    bond, theta, curve = point["bond"], point["contact_angle"], point["curve"]
+    volumes = (point["volume_min"], point["volume_max"])
+    tolerance = point["tolerance"]
+    max_time = point["max_time"] or 1800.0
+    if curve == "equal energy":
+        crossings, windows, note = equal_energy(bond, theta, volumes, tolerance, max_time), [], ""
+    else:
+        crossings, windows, note = shape_windows(curve.split()[0], bond, theta, volumes,
+                                                 tolerance, max_time)
+    found = [c for c in crossings if math.isfinite(c.volume)]
+    failed = [c for c in crossings if not math.isfinite(c.volume)]
+    status = "failed" if failed and not found else "ok"
+    first = found[0] if found else None
+    reason = (note + "; " if note else "") + ("; ".join(c.reason[:200] for c in crossings)
+                                              or "no crossing in the range")
+    return {"status": status, "value": first.volume if first else None,
+            "uncertainty": first.uncertainty if first else None, "reason": reason,
+            "kind": first.kind if first else ("failed" if failed else "none"),
+            "crossings": [c.to_dict() for c in crossings],
+            "windows": [list(w) for w in windows]}
+
+
+@dataclass(frozen=True)
+class MorphologyMap:
+    """A morphology map at one Bond number.
+
+    Attributes
+    ----------
+    bond : float [-]
+    contact_angles : tuple of float [deg]
+    volumes : (float, float)
+        The V_R range [-].
+    crossings : tuple of Crossing
+        Every located point of every curve.
+    windows : dict
+        {(shape, contact_angle): [(V_lo, V_hi), ...]}: the stable windows.
+    failures : tuple of str
+        Points that failed, with their reasons.
+    wall_time : float [s]
+    """
+
+    bond: float
+    contact_angles: tuple
+    volumes: tuple
+    crossings: tuple
+    windows: dict = field(default_factory=dict)
+    failures: tuple = ()
+    wall_time: float = 0.0
+
+    def to_frame(self):
+        """Tidy table: bond, contact_angle, curve, volume, uncertainty, kind, stable_side."""
+        import pandas as pd
+
+        rows = [{"bond": self.bond, **c.to_dict()} for c in self.crossings]
+        cols = ["bond", "contact_angle", "curve", "volume", "uncertainty", "kind",
+                "stable_side", "reason"]
+        return pd.DataFrame(rows, columns=cols)
+
+    def to_csv(self, path):
+        self.to_frame().to_csv(path, index=False)
+        return str(path)
+
+    def stable(self, shape, contact_angle, volume):
+        """Whether ``shape`` is stable at (theta, V_R) by the located windows."""
+        return any(a <= volume <= b for a, b in self.windows.get((shape, contact_angle), ()))
+
+    def regime(self, contact_angle, volume):
+        """The regime (REGIMES) at one point of the map."""
+        b = self.stable("barrel", contact_angle, volume)
+        c = self.stable("clamshell", contact_angle, volume)
+        if b and c:
+            return f"both ({self.preferred(contact_angle, volume)} preferred)"
+        return "barrel only" if b else "clamshell only" if c else "none"
+
+    def preferred(self, contact_angle, volume):
+        """The shape of lower energy at (theta, V_R), from the equal-energy crossings below
+        the volume (the last one's side), else from the nearest one above."""
+        eq = sorted((c for c in self.crossings if c.curve == "equal energy"
+                     and c.contact_angle == contact_angle and math.isfinite(c.volume)),
+                    key=lambda c: c.volume)
+        if not eq:
+            return "unknown"
+        below = [c for c in eq if c.volume <= volume]
+        if below:
+            return below[-1].stable_side
+        return "barrel" if eq[0].stable_side == "clamshell" else "clamshell"
+
+    def regimes(self, contact_angle, samples=200):
+        """[(V_lo, V_hi, regime), ...] along V_R at one contact angle (sampled on a log grid)."""
+        v = _grid(*self.volumes, samples)
+        names = [self.regime(contact_angle, x) for x in v]
+        out, start = [], 0
+        for i in range(1, len(v) + 1):
+            if i == len(v) or names[i] != names[start]:
+                out.append((float(v[start]), float(v[i - 1]), names[start]))
+                start = i
+        return out
+
+    def figure(self, ax=None):
+        """The seed-like map: theta across, V_R up (log), the curves with error bars, the
+        regimes shaded and labelled."""
+        from .figures import morphology_map_figure
+
+        return morphology_map_figure(self, ax)
+
+
+def morphology_map(bond, contact_angles, volumes=VOLUMES, *, store, tolerance=0.02,
+                   workers=None, executor=None, max_time=None, progress=True,
+                   retry_failed=False, curves=CURVES):
+    """The morphology map at one Bond number, its points swept into ``store``.
+
+    Parameters
+    ----------
+    bond : float
+        Bond number [-], >= 0 (gravity across a horizontal fiber).
+    contact_angles : sequence of float
+        Contact angles [deg], in (0, 90].
+    volumes : (float, float)
+        V_R range [-], 0 < lo < hi.
+    store : str or os.PathLike
+        The sweep store (SQLite): finished points are kept and not run again.
+    tolerance : float
+        Relative tolerance of every located crossing (default 2 %).
+    workers, executor, progress, retry_failed
+        As fits.sweep.
+    max_time : float, optional
+        Wall-time budget per point [s].
+    curves : sequence of str
+        Which of CURVES to compute.
+
+    Returns
+    -------
+    MorphologyMap
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter: a negative or non-finite Bond number, angles outside (0, 90],
+        a bad volume range or tolerance, an unknown curve.
+    """
+    from .store import point_key
+    from .sweep import load, sweep
+    from .tasks import TASKS
+
+    t0 = time.perf_counter()
+    points = map_points(bond, contact_angles, volumes, tolerance=tolerance, max_time=max_time,
+                        curves=curves)
+    sweep("map", points, store=store, workers=workers, executor=executor, progress=progress,
+          retry_failed=retry_failed)
+    task = TASKS["map"]
+    keys = {point_key(task.name, task.prepare(p), task.unkeyed) for p in points}
+    frame = load(store, task="map")
+    frame = frame[frame["key"].isin(keys)]
+    return map_from_frame(frame, bond, contact_angles, volumes, time.perf_counter() - t0)
+
+
+def map_points(bond, contact_angles, volumes=VOLUMES, *, tolerance=0.02, max_time=None,
+               curves=CURVES):
+    """The sweep points of a map (one per contact angle and curve); checks the inputs."""
+    bond = float(bond)
+    if not (math.isfinite(bond) and bond >= 0.0):
+        raise ValueError(f"bond must be a finite number >= 0, got {bond}")
+    angles = np.asarray(contact_angles, dtype=float).ravel()
+    if angles.size == 0 or not np.all(np.isfinite(angles)) or np.any(angles <= 0) or \
+            np.any(angles > 90):
+        raise ValueError(f"contact_angles must be finite angles in (0, 90] deg, got "
+                         f"{contact_angles!r}")
+    lo, hi = (float(v) for v in volumes)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
+        raise ValueError(f"volumes must be (lo, hi) with 0 < lo < hi, got {volumes!r}")
+    if not 0.0 < tolerance <= 0.2:
+        raise ValueError(f"tolerance must be in (0, 0.2], got {tolerance!r}")
+    for c in curves:
+        if c not in CURVES:
+            raise ValueError(f"curves must be among {CURVES}, got {c!r}")
+    return [{"bond": bond, "contact_angle": float(t), "curve": c, "volume_min": lo,
+             "volume_max": hi, "tolerance": float(tolerance), "max_time": max_time}
+            for t in angles for c in curves]
+
+
+def _listed(value):
+    """A stored list output (NaN/None when the row has none)."""
+    return value if isinstance(value, list) else []
+
+
+def map_from_frame(frame, bond, contact_angles, volumes, wall_time=0.0):
+    """A MorphologyMap from the "map" rows of a fits.load frame."""
+    crossings, windows, failures = [], {}, []
+    for _, row in frame.iterrows():
+        theta = float(row["contact_angle"])
+        for c in _listed(row.get("crossings")):
+            crossings.append(Crossing(**c))
+        if row["curve"] != "equal energy":
+            shape = row["curve"].split()[0]
+            windows[(shape, theta)] = [tuple(w) for w in _listed(row.get("windows"))]
+        if row["status"] != "ok":
+            failures.append(f"{row['curve']} at {theta:g} deg: {row['reason']}")
+    crossings.sort(key=lambda c: (c.curve, c.contact_angle, c.volume))
+    return MorphologyMap(float(bond), tuple(float(t) for t in contact_angles),
+                         tuple(float(v) for v in volumes), tuple(crossings), windows,
+                         tuple(failures), wall_time)
