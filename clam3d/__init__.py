@@ -19,7 +19,7 @@ from .branch import Branch, follow
 from .evolver import run_evolver, to_evolver
 from .export import write_mesh
 from .front import Choice, choose, solve
-from .limit import Limit, detachment_volume, detachment_volume_si, limit
+from .limits import Limit, detachment_volume, detachment_volume_si, limit
 from .meshsolve import solve_mesh
 from .plot import plot
 from .result import Equilibrium

@@ -16,7 +16,7 @@ section 4) by
 - "topological change": the shape turned into another between two states;
 - "failed": a numerical failure, said as such.
 
-clam3d.limit locates the end to a tolerance; this module only brackets it.
+clam3d.limits locates the end to a tolerance; this module only brackets it.
 """
 
 import math
@@ -444,7 +444,7 @@ def judge(scene, eq):
 def _judge(scene, previous, eq):
     """judge(), and 'lost stability' when the lowest eigenvalue changed sign from + to -
     (eigenvalues come to the Lanczos tolerance, ~1e-10, so the sign is the mesh's own, with
-    its O(h^2) discretisation error: what clam3d.limit's two resolutions account for)."""
+    its O(h^2) discretisation error: what clam3d.limits' two resolutions account for)."""
     verdict = judge(scene, eq)
     if verdict != "ok":
         return verdict

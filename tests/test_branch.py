@@ -9,7 +9,7 @@ import pytest
 import barrel
 import clam3d
 from clam3d.branch import follow, tangent
-from clam3d.limit import fold_from_eigenvalues, limit, refine_end
+from clam3d.limits import fold_from_eigenvalues, limit, refine_end
 from clam3d.mesh import Mesh
 
 

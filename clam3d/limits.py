@@ -217,9 +217,13 @@ def _rollup_angle(volume):
 def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step, max_solves,
                 max_time, t0):
     # the branch runs on the coarsest level a solve of the scene would start from; the end
-    # is located there and on that mesh subdivided once
-    working = (lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY).first if edge_length is None
-               else edge_length)
+    # is located there and on that mesh subdivided once. Barrels are meshed uniformly: their
+    # sideways (m = 1) mode moves the whole drop, and a graded far field mislocated the
+    # theta = 60 deg roll-up by 20 % (153 and 166 at h = 0.79 and 0.39 against 214.7;
+    # uniform h = 0.5 and 0.25: 214.2 +- 7.1)
+    working = (lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY,
+                       grade=0.0 if scene.shape == "barrel" else None).first
+               if edge_length is None else edge_length)
     branch = br.follow(scene, parameter, bound, step=step, edge_length=working,
                        max_solves=max_solves, max_time=max_time)
     solves = branch.solves
@@ -557,7 +561,7 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
     tolerance : float
         Relative tolerance of the located fold (default 1 %).
     edge_length : float or clam3d.mesh.Sizing, optional
-        Working resolution (clam3d.limit.limit).
+        Working resolution (clam3d.limits.limit).
     start : float, optional
         V_R at which the pendant branch starts (default DETACH_START x 4 pi / Bo).
     max_solves, max_time : int, float
