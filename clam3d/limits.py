@@ -44,9 +44,12 @@ BOUNDS = {"volume": (1.0, 1e6), "contact_angle": (0.5, 179.5), "bond": (1e-6, 10
 #: Iterations of the end locators (secant, bisection) per resolution.
 MAX_LOCATE = 24
 #: detachment_volume starts the pendant branch at this fraction of the force-balance scale
-#: 4 pi / Bo (Lorenceau, Clanet and Quere): well below the fold (measured at 0.9 to 1.3 of it),
-#: where the pendant clamshell exists at every angle.
+#: 4 pi / Bo (Lorenceau, Clanet and Quere): well below the fold (measured at 0.5 to 1.6 of it),
+#: where the pendant clamshell exists at every angle; but no larger than DETACH_START_MAX,
+#: where a start converges from its sphere cap within a corrector's budget (at Bo 0.0002 the
+#: 0.3 x 4 pi / Bo = 18850 start did not in 120 s); the branch grows it from there.
 DETACH_START = 0.3
+DETACH_START_MAX = 3000.0
 #: A fold's square-root fit may place it this far (relative) beyond the last state found.
 FOLD_REACH = 0.05
 #: Pressure-controlled states computed past a fold as its evidence.
@@ -563,7 +566,8 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
     edge_length : float or clam3d.mesh.Sizing, optional
         Working resolution (clam3d.limits.limit).
     start : float, optional
-        V_R at which the pendant branch starts (default DETACH_START x 4 pi / Bo).
+        V_R at which the pendant branch starts (default DETACH_START x 4 pi / Bo, at most
+        DETACH_START_MAX).
     max_solves, max_time : int, float
         Budgets.
 
@@ -586,7 +590,8 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
     if not (math.isfinite(bo) and bo > 0.0):
         raise ValueError(f"bond must be > 0 for a drop to detach (gravity across the fiber), "
                          f"got {bond!r}")
-    v0 = DETACH_START * 4.0 * math.pi / bo if start is None else float(start)
+    v0 = (min(DETACH_START * 4.0 * math.pi / bo, DETACH_START_MAX) if start is None
+          else float(start))
     scene = Scene(v0, theta, bond=bo, shape="clamshell")
     lim = limit(scene, "volume", +1, tolerance=tolerance, edge_length=edge_length,
                 max_solves=max_solves, max_time=max_time)

@@ -38,11 +38,9 @@ VOLUMES = (2.0, 1000.0)
 #: Stable starts are looked for on this many log-spaced volumes of the range.
 START_GRID = 7
 #: The energy difference is sampled on this many log-spaced volumes of the range.
-ENERGY_GRID = 8
-#: Accuracy of the energies compared, and the finest they are refined to when the
-#: difference is within their errors.
+ENERGY_GRID = 7
+#: Accuracy of the energies compared near an equal-energy crossing.
 ENERGY_ACCURACY = 1e-3
-ENERGY_FLOOR = 1e-5
 #: Accuracy of the solves that test a start for stability.
 START_ACCURACY = 1e-2
 
@@ -171,60 +169,71 @@ def _energy(volume, theta, bond, shape, accuracy):
     return eq.energy, eq.energy_error
 
 
-def _difference(volume, theta, bond, accuracy=ENERGY_ACCURACY):
-    """E_clamshell - E_barrel and its error at a volume, refined while they are equal within
-    the errors (clam3d.accuracy.COMPARE_SAFETY) down to ENERGY_FLOOR; None where either
-    shape has no equilibrium."""
-    from clam3d.accuracy import COMPARE_SAFETY
-
-    while True:
-        b = _energy(volume, theta, bond, "barrel", accuracy)
-        c = _energy(volume, theta, bond, "clamshell", accuracy)
-        if b is None or c is None:
-            return None
-        diff, err = c[0] - b[0], b[1] + c[1]
-        if abs(diff) > COMPARE_SAFETY * err or accuracy / 10.0 < ENERGY_FLOOR:
-            return diff, err
-        accuracy /= 10.0
+def _difference(volume, theta, bond, accuracy):
+    """(E_clamshell - E_barrel, its error) at a volume and accuracy; None where either shape
+    has no equilibrium of its own morphology."""
+    b = _energy(volume, theta, bond, "barrel", accuracy)
+    c = _energy(volume, theta, bond, "clamshell", accuracy)
+    if b is None or c is None:
+        return None
+    return c[0] - b[0], b[1] + c[1]
 
 
 def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0):
     """Volumes where E_barrel = E_clamshell within ``volumes``: list of Crossing.
 
-    The difference is sampled on ENERGY_GRID log-spaced volumes where both shapes are
-    equilibria; each sign change is bisected in log V until the bracket is within
-    ``tolerance``. The uncertainty is the bracket's half-width plus the shift the energies'
-    errors allow, err / |d(E_c - E_b)/dV|.
+    The difference is sampled on ENERGY_GRID log-spaced volumes at a coarse accuracy
+    (START_ACCURACY) where both shapes are equilibria; each sign change is then refined by
+    regula falsi in log V at ENERGY_ACCURACY (the energies near the line differ by ~1e-4
+    relative, so a coarse sign is trusted only to bracket), until the bracket is within
+    ``tolerance`` or the difference is within its error. The uncertainty is the remaining
+    bracket plus the shift the energies' errors allow, err / |d(E_c - E_b)/dV|.
     """
+    from clam3d.accuracy import COMPARE_SAFETY
+
     t0 = time.perf_counter()
     samples = []
     for v in _grid(*volumes, ENERGY_GRID):
-        d = _difference(v, theta, bond)
+        d = _difference(v, theta, bond, START_ACCURACY)
         if d is not None:
-            samples.append((v, d))
+            samples.append((v, d[0]))
     out = []
-    for (va, (da, ea)), (vb, (db, eb)) in zip(samples, samples[1:]):
-        if da * db >= 0.0 or time.perf_counter() - t0 > max_time:
+    for (va, da), (vb, db) in zip(samples, samples[1:]):
+        if da * db > 0.0 or time.perf_counter() - t0 > max_time:
             continue
-        lo, dlo, hi, dhi = va, da, vb, db
-        while hi / lo - 1.0 > tolerance and time.perf_counter() - t0 < max_time:
-            mid = math.sqrt(lo * hi)
-            d = _difference(mid, theta, bond)
+        ends = [_difference(v, theta, bond, ENERGY_ACCURACY) for v in (va, vb)]
+        if None in ends or ends[0][0] * ends[1][0] > 0.0:
+            continue  # the coarse sign change does not survive the finer energies
+        (lo, (dlo, elo)), (hi, (dhi, ehi)) = (va, ends[0]), (vb, ends[1])
+        err = max(elo, ehi)
+        for _ in range(12):
+            if hi / lo - 1.0 <= tolerance or time.perf_counter() - t0 > max_time:
+                break
+            # regula falsi in log V, kept inside the bracket's middle 80 %
+            u = math.log(lo) + (math.log(hi) - math.log(lo)) * dlo / (dlo - dhi)
+            u = min(max(u, math.log(lo) + 0.1 * math.log(hi / lo)),
+                    math.log(hi) - 0.1 * math.log(hi / lo))
+            mid = math.exp(u)
+            d = _difference(mid, theta, bond, ENERGY_ACCURACY)
             if d is None:
+                break
+            err = max(err, d[1])
+            if abs(d[0]) <= COMPARE_SAFETY * d[1]:
+                lo = hi = mid  # equal within the errors: here, to the errors' shift
+                dlo, dhi = d[0] - d[1], d[0] + d[1]
                 break
             if d[0] * dlo > 0.0:
                 lo, dlo = mid, d[0]
             else:
                 hi, dhi = mid, d[0]
-        slope = (dhi - dlo) / (hi - lo)
-        # the zero of the line through the bracket's ends
-        v_eq = lo - dlo / slope
-        shift = max(ea, eb) / abs(slope) if slope else math.inf
+        slope = (dhi - dlo) / (hi - lo) if hi > lo else (dhi - dlo) / (1e-3 * lo)
+        v_eq = lo - dlo / slope if hi > lo else lo
+        shift = COMPARE_SAFETY * err / abs(slope) if slope else math.inf
         above = "clamshell" if dhi < 0.0 else "barrel"
         out.append(Crossing("equal energy", theta, v_eq, 0.5 * (hi - lo) + shift,
                             "equal energy", above,
                             f"E_clamshell - E_barrel changes sign in [{lo:.6g}, {hi:.6g}] "
-                            f"({dlo:+.3g} to {dhi:+.3g}, errors ~{max(ea, eb):.2g})"))
+                            f"({dlo:+.3g} to {dhi:+.3g}, errors ~{err:.2g})"))
     return out
 
 
