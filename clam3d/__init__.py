@@ -19,7 +19,8 @@ from .branch import Branch, follow
 from .evolver import run_evolver, to_evolver
 from .export import write_mesh
 from .front import Choice, choose, solve
-from .limits import Limit, detachment_volume, detachment_volume_si, limit
+from .detachment import detachment_volume, detachment_volume_si
+from .limits import Limit, limit
 from .meshsolve import solve_mesh
 from .plot import plot
 from .result import Equilibrium

@@ -330,80 +330,102 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
         raise ValueError(f"to must be a finite {parameter} different from the start's "
                          f"{origin:g}, got {to}")
     with_value(scene, parameter, to)  # ValueError naming the parameter when out of range
-    direction = 1.0 if to > origin else -1.0
+    first = FIRST_STEP[parameter] if step is None else float(step)
+    if not first > 0.0:
+        raise ValueError(f"step must be > 0, got {step}")
     if start is None:
         start = (solve_mesh(scene, edge_length=edge_length, max_time=STATE_TIME)
                  if edge_length is not None else
                  solve_mesh(scene, accuracy=accuracy, max_time=STATE_TIME))
-    solves = 1
     if not start.converged or start.morphology != scene.shape:
         return Branch(scene, parameter, (), (), "failed",
                       f"the start did not converge as a {scene.shape}: {start.reason}",
-                      solves=solves, wall_time=time.perf_counter() - t0)
-    sizing = start.solver.sizing
-    calibration = _calibration(start)
-    energy = energy_of(scene)
-    mesh = Mesh.from_faces(start.vertices, start.faces)
-    states, values = [_keep(start, keep_meshes)], [origin]
-    tail = [(origin, start, mesh)]
-    current, value = start, origin
-    first = (FIRST_STEP[parameter] if step is None else float(step))
-    if not first > 0.0:
-        raise ValueError(f"step must be > 0, got {step}")
-    size = first
-    end, reason, bracket, failed_state = None, "", None, None
-    retrying = False
+                      solves=1, wall_time=time.perf_counter() - t0)
+    walk = _Walk(scene, parameter, to, first, keep_meshes, start)
+    end = None
     while end is None:
-        if solves >= max_solves or time.perf_counter() - t0 > max_time:
-            end, reason = "failed", (f"budget exhausted ({solves} solves, "
-                                     f"{time.perf_counter() - t0:.0f} s) before {parameter} = {to:g}")
-            bracket = (value, value)
+        if walk.solves >= max_solves or time.perf_counter() - t0 > max_time:
+            end = ("failed", (f"budget exhausted ({walk.solves} solves, "
+                              f"{time.perf_counter() - t0:.0f} s) before {parameter} = {to:g}"),
+                   (walk.value, walk.value), None)
             break
-        delta = direction * (size * abs(value) if RELATIVE[parameter] else size)
-        if direction * (value + delta - to) > 0.0:
-            delta = to - value
-        guess, taken = predict(current, mesh, energy_of(with_value(scene, parameter, value)),
-                               parameter, delta, sizing)
+        end = walk.step(callback)
+    kind, reason, bracket, failed_state = end
+    return Branch(scene, parameter, tuple(walk.values), tuple(walk.states), kind, reason,
+                  bracket, sizing=walk.sizing, solves=walk.solves,
+                  wall_time=time.perf_counter() - t0, last_mesh=walk.mesh,
+                  failed_state=failed_state, tail=tuple(walk.tail))
+
+
+class _Walk:
+    """The state of a branch being followed: its states so far, the step size, the last mesh;
+    ``step`` makes one predictor-corrector step."""
+
+    def __init__(self, scene, parameter, to, first, keep_meshes, start):
+        self.scene, self.parameter, self.to = scene, parameter, to
+        self.first = self.size = first
+        self.keep_meshes = keep_meshes
+        self.direction = 1.0 if to > value_of(scene, parameter) else -1.0
+        self.sizing = start.solver.sizing
+        self.calibration = _calibration(start)
+        self.mesh = Mesh.from_faces(start.vertices, start.faces)
+        self.value = value_of(scene, parameter)
+        self.current = start
+        self.states, self.values = [_keep(start, keep_meshes)], [self.value]
+        self.tail = [(self.value, start, self.mesh)]
+        self.solves, self.retrying = 1, False
+
+    def step(self, callback=None):
+        """One step; returns None to go on, or (end, reason, bracket, failed state)."""
+        scene, parameter, value = self.scene, self.parameter, self.value
+        delta = self.direction * (self.size * abs(value) if RELATIVE[parameter] else self.size)
+        if self.direction * (value + delta - self.to) > 0.0:
+            delta = self.to - value
+        guess, taken = predict(self.current, self.mesh,
+                               energy_of(with_value(scene, parameter, value)), parameter,
+                               delta, self.sizing)
         target = value + taken
         # upkeep perturbs the mesh along every mode, the soft one near a fold too: only on
         # a branch moving at full steps, never on a retry
-        upkeep = len(states) % UPKEEP_EVERY == 0 and not retrying
-        eq = _correct(with_value(scene, parameter, target), guess, sizing, calibration, upkeep)
-        solves += 1
-        verdict = _judge(scene, current, eq)
+        upkeep = len(self.states) % UPKEEP_EVERY == 0 and not self.retrying
+        eq = _correct(with_value(scene, parameter, target), guess, self.sizing,
+                      self.calibration, upkeep)
+        self.solves += 1
+        verdict = _judge(scene, self.current, eq)
         if verdict == "ok":
-            retrying = False
-            mesh = Mesh.from_faces(eq.vertices, eq.faces)
-            tail = (tail + [(target, eq, mesh)])[-TAIL_MESHES:]
-            states.append(_keep(eq, keep_meshes))
-            values.append(target)
-            current, value = eq, target
-            if callback is not None:
-                callback(tuple(values), eq)
+            self._accept(target, eq, callback)
             if eq.newton_steps <= EASY_STEPS and abs(taken) >= 0.999 * abs(delta):
-                size *= GROW
-            if target == to:
-                end, reason = "reached", f"{parameter} reached {to:g}"
-            continue
+                self.size *= GROW
+            return ("reached", f"{parameter} reached {self.to:g}", None, None) \
+                if target == self.to else None
         if verdict in ("lost stability", "topological change"):
-            end, bracket, failed_state = verdict, (value, target), eq
-            reason = _end_reason(verdict, parameter, value, target, eq)
-            break
+            return (verdict, _end_reason(verdict, parameter, value, target, eq),
+                    (value, target), eq)
         # the corrector failed: half the step actually taken (the predictor may have
         # shortened it already)
-        size = 0.5 * min(size, abs(taken) / abs(value) if RELATIVE[parameter] else abs(taken))
-        retrying = True
-        if size < MIN_STEP_FRACTION * first:
-            end, bracket = _no_solution(states, values, parameter, value, target)
-            reason = (f"no {scene.shape} converged beyond {parameter} = {value:.6g} "
-                      f"(last try {target:.6g}: {eq.reason[:200]})")
-            if end == "fold":
-                reason = (f"fold: the branch turns back near {parameter} = {value:.6g}: no "
-                          f"equilibrium beyond it, and the lowest eigenvalue falls to zero "
-                          f"like the square root of the distance ({reason})")
-    return Branch(scene, parameter, tuple(values), tuple(states), end, reason, bracket,
-                  sizing=sizing, solves=solves, wall_time=time.perf_counter() - t0,
-                  last_mesh=mesh, failed_state=failed_state, tail=tuple(tail))
+        self.size = 0.5 * min(self.size, abs(taken) / abs(value) if RELATIVE[parameter]
+                              else abs(taken))
+        self.retrying = True
+        if self.size >= MIN_STEP_FRACTION * self.first:
+            return None
+        end, bracket = _no_solution(self.states, self.values, parameter, value, target)
+        reason = (f"no {scene.shape} converged beyond {parameter} = {value:.6g} "
+                  f"(last try {target:.6g}: {eq.reason[:200]})")
+        if end == "fold":
+            reason = (f"fold: the branch turns back near {parameter} = {value:.6g}: no "
+                      f"equilibrium beyond it, and the lowest eigenvalue falls to zero like "
+                      f"the square root of the distance ({reason})")
+        return end, reason, bracket, None
+
+    def _accept(self, target, eq, callback):
+        self.retrying = False
+        self.mesh = Mesh.from_faces(eq.vertices, eq.faces)
+        self.tail = (self.tail + [(target, eq, self.mesh)])[-TAIL_MESHES:]
+        self.states.append(_keep(eq, self.keep_meshes))
+        self.values.append(target)
+        self.current, self.value = eq, target
+        if callback is not None:
+            callback(tuple(self.values), eq)
 
 
 def _correct(scene, guess, sizing, calibration, upkeep):

@@ -15,43 +15,28 @@ end and locates the end (DESIGN.md section 4):
 The end is then located again on the branch's meshes subdivided once (h / 2): the two
 resolutions give a Richardson value (the end moves like h^2) and the discretisation part of
 the uncertainty, |end_h - end_h/2| / 3; the bracket of the finer location is the other part.
-At Bo = 0 a barrel's stability limit is exact (barrel.rollup_volume), no mesh.
-
-``detachment_volume(contact_angle, bond)`` is the largest V_R a horizontal fiber holds: the
-fold of the pendant branch as V_R grows.
+At Bo = 0 a barrel's stability limit is exact (barrel.rollup_volume), no mesh. The locators
+themselves (refine_end, the square-root fit) are clam3d.locate; the detachment volume, the
+fold of the pendant branch, is clam3d.detachment.
 """
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
-import numpy as np
 from scipy.optimize import brentq
 
 import barrel
 
 from . import branch as br
 from . import levels as lv
+from .locate import DEFAULT_TOLERANCE, MAX_LOCATE, fold_from_eigenvalues, refine_end
 from .mesh import Mesh, subdivide
 from .meshsolve import solve_mesh
-from .scene import Scene
 
 KINDS = ("lost stability", "fold", "topological change", "none", "failed")
-#: Default tolerance of a located end, relative to the parameter's value (0.5 %).
-DEFAULT_TOLERANCE = 0.005
 #: Bounds of the parameters a branch is followed to when no end comes first.
 BOUNDS = {"volume": (1.0, 1e6), "contact_angle": (0.5, 179.5), "bond": (1e-6, 10.0)}
-#: Iterations of the end locators (secant, bisection) per resolution.
-MAX_LOCATE = 24
-#: detachment_volume starts the pendant branch at this fraction of the force-balance scale
-#: 4 pi / Bo (Lorenceau, Clanet and Quere): well below the fold (measured at 0.5 to 1.6 of it),
-#: where the pendant clamshell exists at every angle; but no larger than DETACH_START_MAX,
-#: where a start converges from its sphere cap within a corrector's budget (at Bo 0.0002 the
-#: 0.3 x 4 pi / Bo = 18850 start did not in 120 s); the branch grows it from there.
-DETACH_START = 0.3
-DETACH_START_MAX = 3000.0
-#: A fold's square-root fit may place it this far (relative) beyond the last state found.
-FOLD_REACH = 0.05
 #: Pressure-controlled states computed past a fold as its evidence.
 FOLD_EVIDENCE_STATES = 3
 
@@ -361,125 +346,6 @@ def _pressure_step(branch, fine_branch):
     return None
 
 
-@dataclass(frozen=True)
-class Bracket:
-    """An end bracketed between ``good`` (on the branch) and ``bad`` (past its end).
-
-    Attributes
-    ----------
-    good, bad : float
-        Parameter values either side of the end.
-    value : float
-        Best estimate of the end: the secant zero of the lowest eigenvalue (a crossing), the
-        square-root fit (a fold), else the midpoint; always within [good, bad] widened by one
-        bracket width for a fold fit.
-    evaluations : int
-    lowest_good, lowest_bad : float
-        Lowest eigenvalue at the two ends of the bracket (NaN where unknown).
-    history : tuple of (value, lowest)
-        Every point on the branch side, in order (the fold fit's data).
-    """
-
-    good: float
-    bad: float
-    value: float
-    evaluations: int
-    lowest_good: float = math.nan
-    lowest_bad: float = math.nan
-    history: tuple = ()
-
-    @property
-    def halfwidth(self):
-        """Half the bracket, or half the distance from the good end to a fitted fold beyond
-        it, whichever is larger."""
-        return 0.5 * max(abs(self.bad - self.good), abs(self.value - self.good))
-
-
-def refine_end(evaluate, kind, good, bad, *, lowest_good=math.nan, lowest_bad=math.nan,
-               history=(), tolerance=DEFAULT_TOLERANCE, max_evaluations=MAX_LOCATE,
-               deadline=math.inf):
-    """Shrink the bracket of a branch's end.
-
-    Parameters
-    ----------
-    evaluate : callable
-        value -> (side, lowest): side +1 on the branch before its end, -1 past it, 0 for a
-        failed evaluation (counted past the end, so the bracket shrinks towards known-good
-        points); lowest the lowest eigenvalue there (NaN when unknown).
-    kind : str
-        "lost stability" (secant on ``lowest``, safeguarded to the bracket's middle 80 %),
-        "fold" or "topological change" (bisection).
-    good, bad : float
-        The initial bracket.
-    lowest_good, lowest_bad : float
-        Lowest eigenvalues known at the bracket's ends.
-    history : sequence of (value, lowest)
-        Branch points already known (for the fold's square-root fit).
-    tolerance : float
-        Stop when |bad - good| <= tolerance |good|.
-    max_evaluations : int
-    deadline : float
-        time.perf_counter() after which no evaluation starts.
-
-    Returns
-    -------
-    Bracket
-    """
-    history = list(history)
-    count = 0
-    secant = kind == "lost stability"
-    while abs(bad - good) > tolerance * abs(good) and count < max_evaluations and \
-            time.perf_counter() < deadline:
-        trial = 0.5 * (good + bad)
-        if secant and lowest_good > 0.0 >= lowest_bad:
-            lo, hi = sorted((good, bad))
-            trial = min(max(good + (bad - good) * lowest_good / (lowest_good - lowest_bad),
-                            lo + 0.1 * (hi - lo)), hi - 0.1 * (hi - lo))
-        side, lowest = evaluate(trial)
-        count += 1
-        if side > 0:
-            good, lowest_good = trial, lowest
-            history.append((trial, lowest))
-        else:
-            bad = trial
-            if side < 0:
-                lowest_bad = lowest
-    value = 0.5 * (good + bad)
-    if secant and lowest_good > 0.0 >= lowest_bad:
-        value = good + (bad - good) * lowest_good / (lowest_good - lowest_bad)
-    elif kind == "fold":
-        fit = fold_from_eigenvalues(history, good, bad)
-        if math.isfinite(fit):
-            value = fit
-    return Bracket(good, bad, value, count, lowest_good, lowest_bad, tuple(history))
-
-
-def fold_from_eigenvalues(history, good, bad, points=4, reach=None):
-    """Where the lowest eigenvalue of a branch goes to zero like sqrt(v* - v): the zero v* of
-    a straight line fitted to lambda^2 on the ``points`` states nearest the bracket's good end
-    (either side of the fold: states on its unstable side have lambda = -sqrt(...), the same
-    square).
-
-    A corrector can give up short of the fold (Newton's basin shrinks like the square root of
-    the distance), so the zero may lie past the bracket's bad end; it is accepted on the far
-    side of ``good`` within ``reach`` (default FOLD_REACH |good|, at least the bracket's
-    width). NaN with fewer than three states, a rising lambda^2, or a zero outside that range.
-    """
-    pts = sorted(((float(v), float(lam)) for v, lam in history if math.isfinite(lam)),
-                 key=lambda p: abs(p[0] - good))[:points]
-    if len(pts) < 3:
-        return math.nan
-    v = np.array([p[0] for p in pts])
-    lam2 = np.array([p[1] for p in pts]) ** 2
-    slope, offset = np.polyfit(v, lam2, 1)
-    toward = math.copysign(1.0, bad - good)
-    if slope == 0.0 or slope * toward >= 0.0:
-        return math.nan  # lambda^2 does not fall towards the end: no fold in sight
-    zero = -offset / slope
-    reach = max(abs(bad - good), FOLD_REACH * abs(good)) if reach is None else reach
-    return float(zero) if 0.0 <= (zero - good) * toward <= reach else math.nan
-
-
 def _locate(scene, parameter, kind, near, tolerance, deadline, max_solves):
     """refine_end on mesh solves at one resolution, each started from the nearest state on
     the branch side. Returns a dict of the located end."""
@@ -551,79 +417,3 @@ def _lowest(eq):
     return eq.eigenvalues[0] if eq is not None and eq.eigenvalues else math.nan
 
 
-def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, start=None,
-                      max_solves=150, max_time=1800.0):
-    """The largest drop a horizontal fiber holds: V_R at the fold of the pendant branch.
-
-    Parameters
-    ----------
-    contact_angle : float
-        Young contact angle [deg], in (0, 180).
-    bond : float
-        Bond number rho g r^2 / gamma [-], > 0 (gravity across the fiber).
-    tolerance : float
-        Relative tolerance of the located fold (default 1 %).
-    edge_length : float or clam3d.mesh.Sizing, optional
-        Working resolution (clam3d.limits.limit).
-    start : float, optional
-        V_R at which the pendant branch starts (default DETACH_START x 4 pi / Bo, at most
-        DETACH_START_MAX).
-    max_solves, max_time : int, float
-        Budgets.
-
-    Returns
-    -------
-    Limit
-        kind "fold" with ``last`` the drop on the verge of dripping; the evidence holds the
-        pressure-controlled states past the fold. For comparison, the force balance of the
-        weight against surface tension on two contact circles gives ~4 pi / Bo (Lorenceau,
-        Clanet and Quere 2004), and the seed paper's correlation 7.98 (cos theta)^0.442
-        Bo^-1.129 (its point 3425 at Bo 0.0044, 30 deg).
-
-    Raises
-    ------
-    ValueError
-        Naming the parameter: a contact angle outside (0, 180), a Bond number <= 0, NaN.
-    """
-    theta = _positive_angle(contact_angle)
-    bo = float(bond)
-    if not (math.isfinite(bo) and bo > 0.0):
-        raise ValueError(f"bond must be > 0 for a drop to detach (gravity across the fiber), "
-                         f"got {bond!r}")
-    v0 = (min(DETACH_START * 4.0 * math.pi / bo, DETACH_START_MAX) if start is None
-          else float(start))
-    scene = Scene(v0, theta, bond=bo, shape="clamshell")
-    lim = limit(scene, "volume", +1, tolerance=tolerance, edge_length=edge_length,
-                max_solves=max_solves, max_time=max_time)
-    return replace(lim, reason=f"detachment of a pendant drop, theta {theta:g} deg, Bo {bo:g}: "
-                               f"{lim.reason}")
-
-
-def detachment_volume_si(fiber_radius, contact_angle, surface_tension=0.072, density=998.0,
-                         gravity=9.81, tilt=0.0, **options):
-    """detachment_volume from SI values: returns (Limit, volume [m^3]).
-
-    Raises
-    ------
-    ValueError
-        For a tilted fiber (tilt != 0: gravity along the fiber slides the drop instead) and
-        the checks of clam3d.Scene.from_si.
-    """
-    if tilt != 0.0:
-        raise ValueError(f"tilt must be 0 (a horizontal fiber) for detachment; on a tilted "
-                         f"fiber the drop slides, got tilt = {tilt!r}")
-    scene = Scene.from_si(fiber_radius, fiber_radius**3, contact_angle,
-                          surface_tension=surface_tension, density=density, gravity=gravity)
-    lim = detachment_volume(contact_angle, scene.bond, **options)
-    return lim, lim.value * fiber_radius**3
-
-
-def _positive_angle(contact_angle):
-    try:
-        theta = float(contact_angle)
-    except (TypeError, ValueError):
-        raise ValueError(f"contact_angle must be a number in (0, 180) deg, got "
-                         f"{contact_angle!r}") from None
-    if not (math.isfinite(theta) and 0.0 < theta < 180.0):
-        raise ValueError(f"contact_angle must be in (0, 180) deg, got {contact_angle!r}")
-    return theta

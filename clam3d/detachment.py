@@ -1,0 +1,100 @@
+"""Detachment: the largest drop a horizontal fiber holds, the fold of the pendant branch.
+
+``detachment_volume(contact_angle, bond)`` follows the pendant clamshell in volume from a
+drop well below the force-balance scale 4 pi / Bo (Lorenceau, Clanet and Quere 2004) to the
+fold where no equilibrium is left (clam3d.limits.limit), with the fold's uncertainty from two
+resolutions and its evidence (the square-root law, states round the fold under pressure
+control).
+"""
+
+import math
+from dataclasses import replace
+
+from .limits import limit
+from .scene import Scene
+
+#: detachment_volume starts the pendant branch at this fraction of the force-balance scale
+#: 4 pi / Bo (Lorenceau, Clanet and Quere): well below the fold (measured at 0.5 to 1.6 of it),
+#: where the pendant clamshell exists at every angle; but no larger than DETACH_START_MAX,
+#: where a start converges from its sphere cap within a corrector's budget (at Bo 0.0002 the
+#: 0.3 x 4 pi / Bo = 18850 start did not in 120 s); the branch grows it from there.
+DETACH_START = 0.3
+DETACH_START_MAX = 3000.0
+
+
+def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, start=None,
+                      max_solves=150, max_time=1800.0):
+    """The largest drop a horizontal fiber holds: V_R at the fold of the pendant branch.
+
+    Parameters
+    ----------
+    contact_angle : float
+        Young contact angle [deg], in (0, 180).
+    bond : float
+        Bond number rho g r^2 / gamma [-], > 0 (gravity across the fiber).
+    tolerance : float
+        Relative tolerance of the located fold (default 1 %).
+    edge_length : float or clam3d.mesh.Sizing, optional
+        Working resolution (clam3d.limits.limit).
+    start : float, optional
+        V_R at which the pendant branch starts (default DETACH_START x 4 pi / Bo, at most
+        DETACH_START_MAX).
+    max_solves, max_time : int, float
+        Budgets.
+
+    Returns
+    -------
+    Limit
+        kind "fold" with ``last`` the drop on the verge of dripping; the evidence holds the
+        pressure-controlled states past the fold. For comparison, the force balance of the
+        weight against surface tension on two contact circles gives ~4 pi / Bo (Lorenceau,
+        Clanet and Quere 2004), and the seed paper's correlation 7.98 (cos theta)^0.442
+        Bo^-1.129 (its point 3425 at Bo 0.0044, 30 deg).
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter: a contact angle outside (0, 180), a Bond number <= 0, NaN.
+    """
+    theta = _positive_angle(contact_angle)
+    bo = float(bond)
+    if not (math.isfinite(bo) and bo > 0.0):
+        raise ValueError(f"bond must be > 0 for a drop to detach (gravity across the fiber), "
+                         f"got {bond!r}")
+    v0 = (min(DETACH_START * 4.0 * math.pi / bo, DETACH_START_MAX) if start is None
+          else float(start))
+    scene = Scene(v0, theta, bond=bo, shape="clamshell")
+    lim = limit(scene, "volume", +1, tolerance=tolerance, edge_length=edge_length,
+                max_solves=max_solves, max_time=max_time)
+    return replace(lim, reason=f"detachment of a pendant drop, theta {theta:g} deg, Bo {bo:g}: "
+                               f"{lim.reason}")
+
+
+def detachment_volume_si(fiber_radius, contact_angle, surface_tension=0.072, density=998.0,
+                         gravity=9.81, tilt=0.0, **options):
+    """detachment_volume from SI values: returns (Limit, volume [m^3]).
+
+    Raises
+    ------
+    ValueError
+        For a tilted fiber (tilt != 0: gravity along the fiber slides the drop instead) and
+        the checks of clam3d.Scene.from_si.
+    """
+    if tilt != 0.0:
+        raise ValueError(f"tilt must be 0 (a horizontal fiber) for detachment; on a tilted "
+                         f"fiber the drop slides, got tilt = {tilt!r}")
+    scene = Scene.from_si(fiber_radius, fiber_radius**3, contact_angle,
+                          surface_tension=surface_tension, density=density, gravity=gravity)
+    lim = detachment_volume(contact_angle, scene.bond, **options)
+    return lim, lim.value * fiber_radius**3
+
+
+def _positive_angle(contact_angle):
+    try:
+        theta = float(contact_angle)
+    except (TypeError, ValueError):
+        raise ValueError(f"contact_angle must be a number in (0, 180) deg, got "
+                         f"{contact_angle!r}") from None
+    if not (math.isfinite(theta) and 0.0 < theta < 180.0):
+        raise ValueError(f"contact_angle must be in (0, 180) deg, got {contact_angle!r}")
+    return theta
