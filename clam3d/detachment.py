@@ -8,6 +8,7 @@ control).
 """
 
 import math
+import time
 from dataclasses import replace
 
 from .limits import limit
@@ -17,14 +18,21 @@ from .scene import Scene
 #: 4 pi / Bo (Lorenceau, Clanet and Quere): well below the fold (measured at 0.5 to 1.6 of it),
 #: where the pendant clamshell exists at every angle; but no larger than DETACH_START_MAX,
 #: where a start converges from its sphere cap within a corrector's budget (at Bo 0.0002 the
-#: 0.3 x 4 pi / Bo = 18850 start did not in 120 s); the branch grows it from there.
+#: 0.3 x 4 pi / Bo = 18850 start did not in 120 s; at theta 20 deg 3000 stalled); the branch
+#: grows it from there. A start that fails is tried at a third and a tenth of its volume, then
+#: the sagging barrel (small angles, where the clamshell closes round the fiber).
 DETACH_START = 0.3
-DETACH_START_MAX = 3000.0
+DETACH_START_MAX = 1000.0
 
 
 def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, start=None,
                       max_solves=150, max_time=1800.0):
     """The largest drop a horizontal fiber holds: V_R at the fold of the pendant branch.
+
+    The pendant clamshell is followed up in volume to its fold. Where it has no start (it
+    closes round the fiber: small angles at low Bo), the sagging barrel is followed instead:
+    to its own fold, or to where it rolls up into a clamshell, which is followed on. The
+    reason says which route.
 
     Parameters
     ----------
@@ -61,13 +69,53 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
     if not (math.isfinite(bo) and bo > 0.0):
         raise ValueError(f"bond must be > 0 for a drop to detach (gravity across the fiber), "
                          f"got {bond!r}")
+    t0 = time.perf_counter()
     v0 = (min(DETACH_START * 4.0 * math.pi / bo, DETACH_START_MAX) if start is None
           else float(start))
-    scene = Scene(v0, theta, bond=bo, shape="clamshell")
-    lim = limit(scene, "volume", +1, tolerance=tolerance, edge_length=edge_length,
-                max_solves=max_solves, max_time=max_time)
-    return replace(lim, reason=f"detachment of a pendant drop, theta {theta:g} deg, Bo {bo:g}: "
-                               f"{lim.reason}")
+    notes = []
+
+    def left():
+        return max(60.0, max_time - (time.perf_counter() - t0))
+
+    lim = None
+    for v in _start_volumes(v0):
+        lim = limit(Scene(v, theta, bond=bo, shape="clamshell"), "volume", +1,
+                    tolerance=tolerance, edge_length=edge_length, max_solves=max_solves,
+                    max_time=left())
+        if lim.kind != "failed" or (lim.branch is not None and lim.branch.states):
+            break
+        notes.append(f"no pendant clamshell to start from at V_R = {v:.4g} "
+                     f"({lim.reason[:160]})")
+    if lim.kind == "topological change" or not _started(lim):
+        # small angles at low Bo: the clamshell closes round the fiber; the drop is a
+        # sagging barrel first, which rolls up into a clamshell or folds itself
+        lim = _barrel_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes)
+    prefix = f"detachment of a pendant drop, theta {theta:g} deg, Bo {bo:g}: "
+    return replace(lim, reason=prefix + "; ".join(notes + [lim.reason]),
+                   wall_time=time.perf_counter() - t0)
+
+
+def _start_volumes(v0):
+    """Start volumes to try, largest first: v0, v0 / 3, v0 / 10 (no smaller than 10)."""
+    return [v for v in (v0, v0 / 3.0, v0 / 10.0) if v >= 10.0] or [v0]
+
+
+def _started(lim):
+    return lim is not None and lim.branch is not None and bool(lim.branch.states)
+
+
+def _barrel_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes):
+    """The sagging barrel followed up in volume: its fold, or where it rolls up into a
+    clamshell, from which the clamshell is followed on to its fold."""
+    barrel_lim = limit(Scene(v0, theta, bond=bo, shape="barrel"), "volume", +1,
+                       tolerance=tolerance, edge_length=edge_length, max_solves=max_solves,
+                       max_time=left())
+    notes.append(f"barrel route: {barrel_lim.kind} at V_R = {barrel_lim.value:.6g}")
+    if barrel_lim.kind != "topological change" or not math.isfinite(barrel_lim.value):
+        return barrel_lim
+    v = barrel_lim.value * (1.0 + 2.0 * tolerance)
+    return limit(Scene(v, theta, bond=bo, shape="clamshell"), "volume", +1, tolerance=tolerance,
+                 edge_length=edge_length, max_solves=max_solves, max_time=left())
 
 
 def detachment_volume_si(fiber_radius, contact_angle, surface_tension=0.072, density=998.0,
