@@ -413,10 +413,13 @@ def reduced_hessian(mesh, energy, pressure, dirs, conormal, grad3):
 
 
 def factor(matrix):
-    """Sparse LU of a structurally symmetric matrix (the Hessians and pencils here):
-    minimum-degree ordering on A^T + A, measured 25 % faster than SuperLU's default COLAMD
-    with 25 % less fill on a 4400-vertex barrel."""
-    return splu(sp.csc_matrix(matrix), permc_spec="MMD_AT_PLUS_A")
+    """Sparse LU (SuperLU, its default COLAMD ordering) of the Hessians and pencils here.
+
+    Not MMD on A^T + A: with SuperLU's default partial pivoting that ordering took 24 s on a
+    9400-vertex barrel Hessian against COLAMD's 0.21 s (similar fill); the pencils of
+    clam3d.stability have a zero diagonal (the volume row), so pivoting must stay on.
+    """
+    return splu(sp.csc_matrix(matrix))
 
 
 def _residual(mesh, energy, volume, pressure, dirs, conormal, areas):
