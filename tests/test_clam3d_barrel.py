@@ -11,11 +11,16 @@ import clam3d
 # subdivisions give three resolutions h, 2h, 4h.
 # Measured with the volume closed along the fiber wall (clam3d.newton.closed_terms): C =
 # 0.019, 0.0058, 0.034, 0.0034 for the four cases; V1000's finest h is 0.15 (0.2 gave 1.35e-4).
-CASES = [(100.0, 20.0, 0.0625), (500.0, 20.0, 0.125), (37.8, 30.0, 0.05), (1000.0, 40.0, 0.15)]
+# Only (500, 20) runs in the default suite (about 10 s); the other three take 15 to 35 s each
+# and run with pytest -m slow.
+CASES = [pytest.param((100.0, 20.0, 0.0625), marks=pytest.mark.slow, id="V100-theta20"),
+         pytest.param((500.0, 20.0, 0.125), id="V500-theta20"),
+         pytest.param((37.8, 30.0, 0.05), marks=pytest.mark.slow, id="V37.8-theta30"),
+         pytest.param((1000.0, 40.0, 0.15), marks=pytest.mark.slow, id="V1000-theta40")]
 START_OFFSET = 10.0  # [deg] the start is the exact barrel of a larger angle: not the answer
 
 
-@pytest.fixture(scope="module", params=CASES, ids=lambda c: f"V{c[0]:g}-theta{c[1]:g}")
+@pytest.fixture(scope="module", params=CASES)
 def solved(request):
     volume, theta, h = request.param
     start = barrel.from_volume(volume, theta + START_OFFSET).profile(2000)

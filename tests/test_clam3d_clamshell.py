@@ -75,12 +75,15 @@ def test_rolled_up_barrel_is_not_a_stable_barrel():
         assert eq.eigenvalues[1] == pytest.approx(exact, abs=0.3 * eq.edge_length**2)
 
 
-def test_sparse_and_dense_eigenvalues_agree(barrel_100_20, monkeypatch):
-    mesh = Mesh.from_faces(barrel_100_20.vertices, barrel_100_20.faces)
+def test_sparse_and_dense_eigenvalues_agree(monkeypatch):
+    # a coarse barrel (h = 0.5, ~600 vertices): the dense pencil costs n^3, and agreement of
+    # the two eigensolvers does not depend on the resolution
+    eq = clam3d.solve_mesh(clam3d.Scene(100.0, 20.0), edge_length=0.5)
+    mesh = Mesh.from_faces(eq.vertices, eq.faces)
     energy = Energy(math.cos(math.radians(20.0)))
-    sparse = stability(mesh, energy, barrel_100_20.pressure)
+    sparse = stability(mesh, energy, eq.pressure)
     monkeypatch.setattr(stability_module, "DENSE_BELOW", 10**6)
-    dense = stability(mesh, energy, barrel_100_20.pressure)
+    dense = stability(mesh, energy, eq.pressure)
     # the same constrained pencil two ways: agreement to the Lanczos tolerance
     assert sparse.eigenvalues == pytest.approx(dense.eigenvalues, rel=1e-7, abs=1e-9)
 

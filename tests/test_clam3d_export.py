@@ -84,6 +84,7 @@ def test_clamshell_start_is_one_loop_on_the_fiber(volume, theta, side):
     assert np.sum(n[:, 1:] @ np.asarray(side, float)) > 0
 
 
+@pytest.mark.slow  # about 30 s of Surface Evolver
 @pytest.mark.evolver
 @pytest.mark.skipif(not evolver_available(), reason="Surface Evolver (evolver-nox) not installed")
 def test_evolver_datafile_evolves_to_the_exact_barrel(tmp_path):

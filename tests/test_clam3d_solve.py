@@ -116,9 +116,15 @@ def test_near_complete_wetting_is_a_stated_outcome(theta):
     eq = clam3d.solve_mesh(clam3d.Scene(100.0, theta), max_time=60.0)
     exact = barrel.from_volume(100.0, theta)
     assert math.isfinite(eq.energy) and math.isfinite(eq.residual)
-    assert eq.converged or (eq.residual > eq.tol and "stalled" in eq.reason)
-    # default resolution: the same ~2e-3 as at larger angles
-    assert abs(eq.energy / exact.energy - 1) < 5e-3
+    error = abs(eq.energy - exact.energy)
+    if eq.converged:
+        # the accuracy asked for (default 1e-3), with the calibration's worst case x 2
+        assert error / exact.energy < 2e-3
+    else:
+        # a stated failure (at theta = 0 every level stalls and the coarsest is returned):
+        # the reason says so, and the error bar it carries covers the true error
+        assert eq.residual > eq.tol and "stalled" in eq.reason and eq.outcome != "converged"
+        assert error <= eq.energy_error
 
 
 def test_bad_solve_arguments():

@@ -18,6 +18,7 @@ def load(name):
     return module
 
 
+@pytest.mark.slow  # about 30 s: the map's curve over many angles
 def test_rollup_map_curve_and_figure(tmp_path, capsys):
     rollup_map = load("rollup_map")
     rollup, inflection = rollup_map.rollup_curve([20.0, 60.0, 120.0])

@@ -65,9 +65,9 @@ def test_point_identity_is_canonical():
     assert key(contact_angle=30.0, bond=0.0044) == same
     assert key(contact_angle=np.float64(30.000000000000004), bond=0.0044) == same
     assert key(contact_angle=30.0, bond=0.0044, max_time=60.0) == same  # a budget, not identity
-    assert key(contact_angle=30.0, bond=0.0044, accuracy=1e-4) != same
+    assert key(contact_angle=30.0, bond=0.0044, tolerance=0.005) != same
     assert key(contact_angle=31.0, bond=0.0044) != same
-    assert json.loads(same)["inputs"] == {"accuracy": 1e-3, "bond": 0.0044, "contact_angle": 30.0,
+    assert json.loads(same)["inputs"] == {"bond": 0.0044, "contact_angle": 30.0,
                                           "tolerance": 0.01}
 
 
