@@ -17,6 +17,20 @@ def run(capsys, *argv):
     return code, out, err
 
 
+def bad_input(capsys, argv, in_subprocess):
+    """(exit status, stderr) of ``fiberdrop argv``: in a real process (what a shell sees, no
+    traceback) for the first case of each list, in this one for the rest (3 s less each)."""
+    if in_subprocess:
+        proc = subprocess.run([sys.executable, "-m", "fits.cli", *argv], capture_output=True,
+                              text=True)
+        return proc.returncode, proc.stderr
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    return code, capsys.readouterr().err
+
+
 def test_barrel_defaults_print_the_validation_volume(capsys):
     code, out, _ = run(capsys, "barrel")
     assert code == 0
@@ -51,20 +65,19 @@ def test_barrel_stability_columns(capsys):
         .to_numpy() == pytest.approx(barrel.rollup_volume(60.0), rel=1e-12)
 
 
-@pytest.mark.parametrize(
-    "argv, needle",
-    [
-        (["barrel", "--volume", "-1"], "volume must be in (0, inf)"),
-        (["barrel", "--contact-angle", "200"], "contact_angle must be in [0, 180) deg"),
-        (["barrel", "--apex", "0.9"], "n must be in (1, inf)"),
-        (["barrel", "--volume", "nan"], "volume must be finite"),
-        (["barrel", "--volume", "abc"], "invalid float value"),
-    ],
-)
-def test_bad_input_is_one_line_and_status_2(argv, needle):
-    proc = subprocess.run([sys.executable, "-m", "fits.cli", *argv], capture_output=True,
-                          text=True)
-    assert proc.returncode == 2
-    assert needle in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
-    assert "Traceback" not in proc.stderr
+BAD = [
+    (["barrel", "--volume", "-1"], "volume must be in (0, inf)"),
+    (["barrel", "--contact-angle", "200"], "contact_angle must be in [0, 180) deg"),
+    (["barrel", "--apex", "0.9"], "n must be in (1, inf)"),
+    (["barrel", "--volume", "nan"], "volume must be finite"),
+    (["barrel", "--volume", "abc"], "invalid float value"),
+]
+
+
+@pytest.mark.parametrize("argv, needle", BAD)
+def test_bad_input_is_one_line_and_status_2(capsys, argv, needle):
+    code, err = bad_input(capsys, argv, argv == BAD[0][0])
+    assert code == 2
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err

@@ -17,6 +17,20 @@ def run(capsys, *argv):
     return code, out, err
 
 
+def bad_input(capsys, argv, in_subprocess):
+    """(exit status, stderr) of ``fiberdrop argv``: in a real process (what a shell sees, no
+    traceback) for the first case of each list, in this one for the rest (3 s less each)."""
+    if in_subprocess:
+        proc = subprocess.run([sys.executable, "-m", "fits.cli", *argv], capture_output=True,
+                              text=True)
+        return proc.returncode, proc.stderr
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    return code, capsys.readouterr().err
+
+
 def test_solve_closed_form_barrel(capsys):
     code, out, _ = run(capsys, "solve", "--volume", "37.8", "--contact-angle", "30",
                        "--shape", "barrel")
@@ -58,7 +72,7 @@ def test_solve_not_converged_exits_3(capsys):
     assert code == 3 and "did not converge" in err
 
 
-@pytest.mark.parametrize("argv, needle", [
+BAD = [
     (["solve", "--volume", "-1"], "volume must be > 0"),
     (["solve", "--contact-angle", "190"], "contact_angle must be in [0, 180)"),
     (["solve", "--tilt", "120"], "tilt must be in [0, 90]"),
@@ -66,13 +80,15 @@ def test_solve_not_converged_exits_3(capsys):
     (["solve", "--bond", "0.01", "--tilt", "45", "--advancing", "40", "--receding", "20"],
      "not supported"),
     (["solve", "--si", "--radius", "-1"], "radius must be > 0"),
-])
-def test_solve_bad_input_is_one_line_and_status_2(argv, needle):
-    proc = subprocess.run([sys.executable, "-m", "fits.cli", *argv], capture_output=True,
-                          text=True)
-    assert proc.returncode == 2, proc.stderr
-    assert needle in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+]
+
+
+@pytest.mark.parametrize("argv, needle", BAD)
+def test_solve_bad_input_is_one_line_and_status_2(capsys, argv, needle):
+    code, err = bad_input(capsys, argv, argv == BAD[0][0])
+    assert code == 2, err
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
 class _Stream:

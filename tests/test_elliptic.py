@@ -49,12 +49,13 @@ def test_closed_form_matches_quadrature_fine_grid():
 # Corners: drops barely thicker than the fiber, huge drops, near 0 and near 180 deg, each
 # crossed with the other variable's range. 1e-9 is the acceptance bound; the formulas keep
 # the small factors explicit, so they should in fact do far better.
-CORNERS = [  # the first two are slow (20-40 s of mpmath each): pytest -m slow runs them
+CORNERS = [  # 15-40 s of mpmath each: pytest -m slow runs them (the main grid runs always)
     pytest.param(np.logspace(-8, -3, 6), [0.0, 0.5, 1.0, 10.0, 60.0, 90.0, 120.0, 179.0, 179.99],
                  marks=pytest.mark.slow),
     pytest.param(np.logspace(3, 6, 4), [0.0, 0.5, 1.0, 30.0, 90.0, 150.0, 179.0, 179.99],
                  marks=pytest.mark.slow),
-    (np.logspace(-3, 3, 4), [0.0, 1e-3, 0.5, 1.0, 179.0, 179.5, 179.99]),
+    pytest.param(np.logspace(-3, 3, 4), [0.0, 1e-3, 0.5, 1.0, 179.0, 179.5, 179.99],
+                 marks=pytest.mark.slow),
 ]
 
 
