@@ -115,7 +115,7 @@ def main():
               f" ({scene.shape}); reference {ref_name}: {ref}")
         print(f"{'method':>18} {'requested':>9} {'achieved':>9} {'estimated':>9} {'extrap':>6} "
               f"{'triangles':>9} {'time [s]':>8} {'Evolver [s]':>11}")
-        method = "mesh" if name == "vertical" else "auto"
+        method = "mesh"  # the barrel too: "auto" would answer it in closed form
         for a in args.accuracy:
             repeat = args.repeat if a >= 1e-4 else 1
             eq, wall = timed(lambda: clam3d.solve(scene, method=method, accuracy=a,
