@@ -31,6 +31,9 @@ import barrel
 from . import branch as br
 from . import levels as lv
 from .locate import DEFAULT_TOLERANCE, MAX_LOCATE, fold_from_eigenvalues, refine_end
+#: Coarsest working edge length of a barrel's branch [r]: 12.6 edges round the fiber, enough
+#: for the sideways (m = 1) mode whose eigenvalue ends the branch at roll-up (see _mesh_limit).
+BARREL_EDGE_LENGTH = 0.5
 from .mesh import Mesh, subdivide
 from .meshsolve import solve_mesh
 
@@ -205,13 +208,17 @@ def _rollup_angle(volume):
 def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step, max_solves,
                 max_time, t0):
     # the branch runs on the coarsest level a solve of the scene would start from; the end
-    # is located there and on that mesh subdivided once. Barrels are meshed uniformly: their
-    # sideways (m = 1) mode moves the whole drop, and a graded far field mislocated the
-    # theta = 60 deg roll-up by 20 % (153 and 166 at h = 0.79 and 0.39 against 214.7;
-    # uniform h = 0.5 and 0.25: 214.2 +- 7.1)
-    working = (lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY,
-                       grade=0.0 if scene.shape == "barrel" else None).first
-               if edge_length is None else edge_length)
+    # is located there and on that mesh subdivided once. Barrels are meshed uniformly and no
+    # coarser than BARREL_EDGE_LENGTH: their sideways (m = 1) mode moves the whole drop round
+    # the fiber. The theta = 60 deg roll-up (214.7) came out 153 and 166 graded at h = 0.79
+    # and 0.39, 153 and 196 uniform at those h, 214.2 +- 7.1 uniform at h = 0.5 and 0.25.
+    if edge_length is not None:
+        working = edge_length
+    elif scene.shape == "barrel":
+        working = min(lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY, grade=0.0).first.h,
+                      BARREL_EDGE_LENGTH)
+    else:
+        working = lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY).first
     branch = br.follow(scene, parameter, bound, step=step, edge_length=working,
                        max_solves=max_solves, max_time=max_time)
     solves = branch.solves
