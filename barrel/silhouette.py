@@ -159,7 +159,7 @@ class Model:
 
     def jacobian(self, p):
         g = self.geometry(p)
-        theta, eps, R = g["theta"], g["eps"], g["R"]
+        R = g["R"]
         zf, rf = g["foot"]
         ux, uy = g["unit"]
         cols = [-R * (ux * vz + uy * vr) for vz, vr in _foot_velocities(g)]

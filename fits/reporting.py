@@ -22,7 +22,7 @@ import pandas as pd
 from . import figures
 from .compare import compare_models, compare_with_seed, estimate
 from .detachment import detachment_frame, detachment_pivot
-from .fit import SEED_EXPONENTS, SEED_POINT, SEED_PREFACTOR, fit_force_balance, fit_power_law
+from .fit import SEED_EXPONENTS, SEED_PREFACTOR, fit_force_balance, fit_power_law
 from .provenance import machine, package_version
 from .store import now
 from .sweep import load, load_runs
@@ -169,8 +169,8 @@ def _detachment_section(frame, level):
     counts = table["status"].value_counts()
     section.blocks.append(
         f"{len(table)} points: " + ", ".join(f"{n} {s}" for s, n in counts.items()) + ". "
-        f"V_R,critical is the largest reduced volume V/r^3 a horizontal fiber holds at that "
-        f"contact angle and Bond number; 'kind' says how the branch of equilibria ends.")
+        "V_R,critical is the largest reduced volume V/r^3 a horizontal fiber holds at that "
+        "contact angle and Bond number; 'kind' says how the branch of equilibria ends.")
     section.blocks.append(Table("detachment-table", detachment_pivot(table).reset_index(),
                                 "V_R,critical +- its uncertainty, or how the point failed"))
     section.blocks.append(Table("detachment-points", _points_table(table),

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import pytest
 
-import barrel
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

@@ -2,11 +2,8 @@
 
 import base64
 import concurrent.futures
-import io
 import os
 import struct
-import subprocess
-import sys
 from html.parser import HTMLParser
 
 import numpy as np

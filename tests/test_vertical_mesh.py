@@ -7,7 +7,6 @@ of that change; the apparent contact angles read off the mesh converge like h, s
 error is about the change itself).
 """
 
-import math
 
 import pytest
 
