@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 import barrel
 
 from . import accuracy as acc
-from .meshsolve import solve_mesh
+from . import outcomes
 from .result import Equilibrium, Estimates, StabilityRecord
 from .scene import Scene
 
@@ -142,14 +142,21 @@ def solve(scene, method="auto", accuracy=None, **options):
         them while the intervals overlap.
     **options
         Passed to the mesh solver (edge_length, tol, initial, refinements, max_time,
-        callback, ...) and, for vertical_shooting, ``rtol``.
+        callback, ...) and, for vertical_shooting, ``rtol``. The mesh path's fallbacks
+        (clam3d.outcomes) take ``fallbacks`` (default True; False returns the direct solve
+        as it is) and ``fallback_time`` [s], their budget after a failed direct solve
+        (default clam3d.outcomes.FALLBACK_TIME; ``max_time`` stays the direct solve's).
 
     Returns
     -------
     Equilibrium
-        With ``method``, ``reason`` and ``effects``. For a scene that slides, an Equilibrium
-        with morphology "none", NaN geometry, ``converged=True`` (the answer is exact) and the
-        sliding volume where one exists.
+        With ``method``, ``reason``, ``effects`` and ``outcome``. For a scene that slides, an
+        Equilibrium with morphology "none", NaN geometry, ``converged=True`` (the answer is
+        exact), outcome "no equilibrium" and the sliding volume where one exists. A meshed
+        scene whose direct solve fails is followed into the other shape ("became
+        clamshell" / "became barrel": the equilibrium returned is the other shape's), to
+        the end of its branch ("no equilibrium": NaN geometry, the end in ``reason``, the
+        drop on the verge in ``last_state``), or reported "failed" (clam3d.outcomes).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -179,7 +186,7 @@ def solve(scene, method="auto", accuracy=None, **options):
         # one wetting coefficient per contact loop: bottom (lower x) at the advancing angle,
         # top from the axial force balance, as for the shooting (DESIGN.md section 2)
         options.setdefault("contact_angles", vertical_contact_angles(scene))
-    eq = solve_mesh(scene, accuracy=accuracy, **options)
+    eq = outcomes.solve(scene, accuracy, options)
     return replace(eq, method="mesh", reason=f"{reason}; {eq.reason}", effects=effects,
                    scene=scene)
 
@@ -308,6 +315,17 @@ def _compare(scene, reason, effects, accuracy, options):
         candidates.append(eq)
     if not candidates:
         raise NotImplementedError("; ".join(missing))
+    # a candidate that became the other shape, or found no equilibrium, has no energy of its
+    # own to compare: it is listed, and answers only when no candidate is an equilibrium
+    held = [c for c in candidates if c.outcome == "converged"]
+    if not held:
+        first = candidates[0]
+        return replace(first, reason=f"{reason} (no candidate is an equilibrium of its own "
+                       "shape: " + "; ".join(f"{c.scene.shape}: {c.outcome}" for c in candidates)
+                       + f"; {first.reason})", effects=effects, scene=scene,
+                       candidates=_table(candidates))
+    dropped = [c for c in candidates if c.outcome != "converged"]
+    candidates = held
     notes = []
     while True:
         ranked = sorted(candidates, key=_rank)
@@ -332,13 +350,18 @@ def _compare(scene, reason, effects, accuracy, options):
         + ("" if c.converged else ", not converged") for c in candidates)
     if not (best.converged and best.stable):
         summary += "; no candidate is both converged and known stable"
-    summary = "; ".join([summary] + notes + missing)
-    table = tuple({"morphology": c.morphology, "shape": c.scene.shape, "energy": c.energy,
-                   "energy_error": c.energy_error, "stable": c.stable,
-                   "converged": c.converged, "method": c.method,
-                   "accuracy": c.estimates.requested} for c in candidates)
+    summary = "; ".join([summary] + notes + missing + [
+        f"the {c.scene.shape} candidate: {c.outcome}" for c in dropped])
     return replace(best, reason=f"{reason} ({summary})", effects=effects, scene=scene,
-                   candidates=table)
+                   candidates=_table(candidates + dropped))
+
+
+def _table(candidates):
+    """shape="auto": one dict per candidate compared (Equilibrium.candidates)."""
+    return tuple({"morphology": c.morphology, "shape": c.scene.shape, "energy": c.energy,
+                  "energy_error": c.energy_error, "stable": c.stable,
+                  "converged": c.converged, "method": c.method, "outcome": c.outcome,
+                  "accuracy": c.estimates.requested} for c in candidates)
 
 
 def _rank(c):

@@ -39,6 +39,14 @@ PROFILE_SAMPLES = 2000
 #: A free vertex within this distance of the fiber surface [r] is held there by the one-sided
 #: constraint (the minimiser projects vertices that would enter the fiber onto it).
 PINNED_WITHIN = 1e-9
+#: Free vertices held on the fiber no more than CREEP_RINGS rings of triangles from the
+#: contact line are the contact line creeping: at a small contact angle the liquid's wedge
+#: is thinner than an edge is long, and its first ring flattens onto the fiber (measured on
+#: the (100, 2 deg) barrel: one vertex, in the first ring). A roll-up is the surface reaching
+#: the fiber away from the contact line.
+CREEP_RINGS = 2
+#: The prefixes of the events that say the shape turned into another (classify).
+TOPOLOGICAL = ("rolled up", "contact line closed", "morphology changed")
 
 
 def morphology(mesh):
@@ -323,20 +331,31 @@ def _stability_record(mesh, energy, pressure, converged, edge_length):
 def classify(mesh, asked):
     """(morphology, events) of a final mesh; events name what went wrong, empty when fine.
 
-    A barrel asked for rolls up when free vertices are held on the fiber by the one-sided
-    constraint (its surface reached the fiber on one side); a clamshell's contact line closes
-    round the fiber when it crosses itself in the unrolled plane or stops being one loop that
-    does not encircle the fiber."""
+    A barrel asked for rolls up when free vertices away from the contact line are held on
+    the fiber by the one-sided constraint (its surface reached the fiber on one side); held
+    vertices only within CREEP_RINGS of the contact line are the contact line creeping (a
+    limit of the discretisation at small angles, not a change of shape). A clamshell's
+    contact line closes round the fiber when it crosses itself in the unrolled plane or
+    stops being one loop that does not encircle the fiber. Events that say the shape turned
+    start with one of TOPOLOGICAL."""
     shape = morphology(mesh)
     events = []
     rho = np.hypot(mesh.vertices[:, 1], mesh.vertices[:, 2])
-    pinned = int(np.count_nonzero(~mesh.on_fiber & (rho <= 1.0 + PINNED_WITHIN)))
-    if pinned:
-        events.append(f"rolled up: {pinned} free vertices of the liquid surface lie on the "
-                      "fiber (the one-sided constraint holds them); the "
-                      f"{asked} does not exist as such at this volume and angle")
-        if asked == "barrel":
-            shape = "rolled up"
+    pinned = ~mesh.on_fiber & (rho <= 1.0 + PINNED_WITHIN)
+    if pinned.any():
+        near = _near_contact_line(mesh, CREEP_RINGS)
+        far = int(np.count_nonzero(pinned & ~near))
+        if far:
+            events.append(f"rolled up: {far} free vertices of the liquid surface away from the "
+                          "contact line lie on the fiber (the one-sided constraint holds "
+                          f"them); the {asked} does not exist as such at this volume and angle")
+            if asked == "barrel":
+                shape = "rolled up"
+        else:
+            events.append(f"contact line crept: {int(np.count_nonzero(pinned))} free vertices "
+                          f"within {CREEP_RINGS} rings of the contact line lie on the fiber (the "
+                          "liquid's wedge there is thinner than the mesh resolves and flattened "
+                          "onto the fiber): a limit of the discretisation, not a change of shape")
     crossings = contact_crossings(mesh)
     if crossings:
         events.append(f"contact line closed round the fiber: {crossings} crossings of the "
@@ -346,3 +365,11 @@ def classify(mesh, asked):
         events.append(f"morphology changed: asked for a {asked}, the contact line now reads "
                       f"as {shape!r}")
     return shape, tuple(events)
+
+
+def _near_contact_line(mesh, rings):
+    """(n,) bool: vertices within ``rings`` rings of triangles of a contact-line vertex."""
+    near = mesh.on_fiber.copy()
+    for _ in range(rings):
+        near[mesh.faces[near[mesh.faces].any(axis=1)].ravel()] = True
+    return near

@@ -215,7 +215,11 @@ class Equilibrium:
         ``levels``.
     candidates : tuple of dict
         shape="auto": every candidate compared (morphology, energy, energy_error, stable,
-        converged, method); empty otherwise.
+        converged, method, outcome); empty otherwise.
+    last_state : Equilibrium or None
+        Outcome "no equilibrium" from a branch's end (clam3d.outcomes): the last equilibrium
+        on the branch before its end, the drop on the verge (at the finer resolution of
+        clam3d.limit); None otherwise.
     """
 
     energy: float
@@ -247,6 +251,7 @@ class Equilibrium:
     stability: StabilityRecord = field(default_factory=StabilityRecord)
     solver: SolverRecord = field(default_factory=SolverRecord)
     candidates: tuple = ()
+    last_state: object = field(default=None, repr=False)
 
     def __post_init__(self):
         if self.outcome is None:
@@ -319,6 +324,9 @@ class Equilibrium:
             value = getattr(self, f.name)
             if f.name == "scene":
                 value = None if value is None else value.to_dict()
+            elif f.name == "last_state" and value is not None:
+                value = {k: v for k, v in value.to_dict().items()
+                         if k not in ("vertices", "faces", "contact_loops")}
             elif f.name in ("estimates", "stability", "solver"):
                 value = {g.name: getattr(value, g.name) for g in fields(value)}
             out[f.name] = _plain(value)

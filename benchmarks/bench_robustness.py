@@ -1,0 +1,81 @@
+"""The 72-case robustness grid through the front door: what each hard scene ends in, and when.
+
+    python benchmarks/bench_robustness.py [--json out.json] [--only 'V,theta,Bo,shape' ...]
+
+Solves every case of tests/test_robustness.py's WIDE grid (V_R 5, 300, 3000 x theta 5, 30,
+90, 150 deg x Bo 0, 0.01, 0.1 x barrel / clamshell) with ``clam3d.solve(scene,
+method="mesh", max_time=120)``, as the slow test does, one case at a time, and prints one
+row per case: outcome, morphology returned, residual, wall time and the start of the reason;
+then the counts per outcome and the total wall time. ``--json`` writes every row (the full
+reason and events included) for later comparison.
+"""
+
+import argparse
+import json
+import time
+from collections import Counter
+
+import clam3d
+from clam3d import Scene
+
+VOLUMES = (5.0, 300.0, 3000.0)
+ANGLES = (5.0, 30.0, 90.0, 150.0)
+BONDS = (0.0, 0.01, 0.1)
+SHAPES = ("barrel", "clamshell")
+MAX_TIME = 120.0
+REASON_CHARS = 90
+
+
+def grid():
+    return [(v, t, bo, s) for v in VOLUMES for t in ANGLES for bo in BONDS for s in SHAPES]
+
+
+def run_case(case):
+    v, t, bo, shape = case
+    t0 = time.perf_counter()
+    eq = clam3d.solve(Scene(v, t, bond=bo, shape=shape), method="mesh", max_time=MAX_TIME)
+    wall = time.perf_counter() - t0
+    return {"volume": v, "contact_angle": t, "bond": bo, "shape": shape,
+            "outcome": eq.outcome, "morphology": eq.morphology, "converged": eq.converged,
+            "residual": eq.residual, "energy": eq.energy, "wall_time": wall,
+            "reason": eq.reason, "events": list(eq.events)}
+
+
+def short(reason):
+    """The reason without the chooser's preamble (method forced, why the mesh)."""
+    head, sep, rest = reason.partition("); ")
+    return (rest if sep and head.startswith("method 'mesh' forced") else reason)[:REASON_CHARS]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", help="write every row here")
+    parser.add_argument("--only", nargs="*", default=None,
+                        help="cases as 'V,theta,Bo,shape' (default: the whole grid)")
+    args = parser.parse_args()
+    cases = grid()
+    if args.only:
+        cases = [(float(a), float(b), float(c), d) for a, b, c, d in
+                 (o.split(",") for o in args.only)]
+    rows = []
+    print(f"{'V_R':>6} {'theta':>5} {'Bo':>5} {'shape':<9} {'outcome':<16} {'returned':<10} "
+          f"{'residual':>9} {'time [s]':>8}  reason")
+    for case in cases:
+        row = run_case(case)
+        rows.append(row)
+        print(f"{row['volume']:6g} {row['contact_angle']:5g} {row['bond']:5g} "
+              f"{row['shape']:<9} {row['outcome']:<16} {row['morphology']:<10} "
+              f"{row['residual']:9.2e} {row['wall_time']:8.1f}  {short(row['reason'])}",
+              flush=True)
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(rows, f, indent=1)
+    counts = Counter(r["outcome"] for r in rows)
+    print()
+    print("outcomes: " + ", ".join(f"{k} {counts[k]}" for k in clam3d.result.OUTCOMES
+                                   if counts[k]))
+    print(f"total wall time {sum(r['wall_time'] for r in rows):.0f} s over {len(rows)} cases")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,471 @@
+"""What a meshed scene ends in: an equilibrium, the other shape, no equilibrium, or a failure.
+
+The mesh path of ``clam3d.solve`` runs the direct solve (clam3d.meshsolve.solve_mesh) and,
+when it does not converge, these fallbacks (issue 13), so that a hard case ends in physics:
+
+1. A shape that turns into the other is followed into it. A barrel that rolled up is solved
+   again as the clamshell placed where its liquid went (the rolled-up state's centroid
+   direction in (y, z), or gravity's side); a clamshell whose contact line closed round the
+   fiber is solved again as the barrel. The answer is that equilibrium, with outcome
+   "became clamshell" / "became barrel", the events of both solves, and a reason that says
+   what turned into what.
+2. A direct solve that fails otherwise falls back on continuation (clam3d.branch.follow) from
+   an easy state up to the scene's own parameters: in volume from a lighter drop (at
+   DETACH_START of the force-balance scale 4 pi / Bo, where clam3d.limit.detachment_volume
+   starts), in Bond number from a nearly weightless drop, in contact angle from a
+   comfortable angle. If the branch reaches the scene, the last state is refined to the
+   accuracy asked for; if it ends first, the end is the answer: a fold or a topological
+   change located by clam3d.limit, with its uncertainty. The drop then goes to the other
+   shape as in 1; when neither shape holds it under gravity, the outcome is
+   "no equilibrium" (the drop falls off) with the end that shows it.
+3. Only what remains is "failed", with its reason and the residual reached.
+
+A drop heavier than HEAVY_FACTOR times the force-balance scale (Bo V_R > HEAVY_FACTOR 4 pi)
+is checked against the end of its shape's branch first, so that no direct solve is spent on
+a drop no fiber can hold; the answer still comes from the computed branch.
+
+The branch ends are expensive (1 to 4 minutes each) and do not depend on the volume asked
+for, so they are cached within a process per (shape, contact angle, Bond number).
+"""
+
+import functools
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from . import branch as br
+from . import levels as lv
+from .limit import DETACH_START, limit
+from .mesh import Mesh
+from .meshsolve import TOPOLOGICAL, gravity_side, solve_mesh
+from .result import Equilibrium, Estimates
+
+#: Wall-time budget of the fallbacks after a failed direct solve [s] (clam3d.solve's
+#: ``fallback_time``); the direct solve keeps its own ``max_time``.
+FALLBACK_TIME = 900.0
+#: Energy accuracy whose first level is the branches' working resolution (as in
+#: clam3d.limit: the coarsest level that resolves the drop).
+FALLBACK_ACCURACY = 1e-2
+#: Relative tolerance to which a branch's end is located (clam3d.limit).
+END_TOLERANCE = 0.01
+#: A scene counts as past an end when its parameter lies beyond the end by more than
+#: END_MARGIN times the end's uncertainty (and beyond the last state found on the branch).
+END_MARGIN = 2.0
+#: Drops with Bo V_R above HEAVY_FACTOR x 4 pi are checked against their branch's end before
+#: any direct solve: the pendant fold was measured at Bo V_R = 1.02 x 4 pi (Bo 0.0218,
+#: theta 30 deg) and 1.3 x 4 pi (Bo 0.0044).
+HEAVY_FACTOR = 2.0
+#: The Bond-number route starts at this fraction of the scene's Bo.
+BOND_START = 0.05
+#: The contact-angle route starts from the nearest angle in this range [deg].
+COMFORTABLE_ANGLES = (30.0, 120.0)
+#: A rolled-up state whose liquid centroid lies within this distance of the axis [r] has no
+#: side of its own: the clamshell is placed on gravity's side.
+SIDE_MIN = 1e-3
+#: solve_mesh's own default wall-time budget [s].
+MAX_TIME = 600.0
+#: Words for a shape's branch in the reasons.
+BRANCH_NAME = {"barrel": "sagging barrel", "clamshell": "pendant clamshell"}
+
+
+@dataclass(frozen=True)
+class _Answer:
+    """What one shape does at a scene.
+
+    kind: "equilibrium" (``eq`` is it), "turned" (the shape turned into the other; ``eq`` the
+    state that showed it, ``side`` where its liquid went), "ends" (its branch ends before the
+    scene; ``limit`` the located end, ``last`` the last state before it), "failed" (``eq`` the
+    best attempt). ``text`` says it in words.
+    """
+
+    kind: str
+    text: str
+    eq: Equilibrium = None
+    side: tuple = None
+    limit: object = None
+    last: Equilibrium = None
+    events: tuple = ()
+
+
+def solve(scene, accuracy=None, options=None):
+    """The mesh path of clam3d.solve: the direct solve and, when it fails, the fallbacks.
+
+    Parameters
+    ----------
+    scene : clam3d.Scene
+        Shape "barrel" or "clamshell".
+    accuracy : float, optional
+        Relative energy accuracy (solve_mesh's default when None).
+    options : dict, optional
+        solve_mesh's options, plus ``fallbacks`` (bool, default True: False returns the
+        direct solve as it is) and ``fallback_time`` [s] (default FALLBACK_TIME).
+
+    Returns
+    -------
+    Equilibrium
+        With ``outcome`` "converged", "became clamshell", "became barrel", "no equilibrium"
+        (NaN geometry, the end in ``reason``, the last state before it in ``last_state``) or
+        "failed".
+    """
+    options = dict(options or {})
+    fallbacks = options.pop("fallbacks", True)
+    budget = float(options.pop("fallback_time", FALLBACK_TIME))
+    if not fallbacks or not _followable(scene, options):
+        return solve_mesh(scene, accuracy=accuracy, **options)
+    t0 = time.perf_counter()
+    run = _Run(accuracy, options, scene.shape, t0 + budget)
+    heavy = _heavy_end(scene, run)
+    if heavy is not None:
+        first = heavy
+    else:
+        direct = solve_mesh(scene, accuracy=accuracy, **options)
+        if direct.converged:
+            return direct
+        run.deadline = time.perf_counter() + budget
+        first = _one_shape(scene, direct, run)
+    if first.kind == "equilibrium":
+        return _timed(first.eq, t0)
+    if first.kind == "failed":
+        return _timed(_failed(scene, first), t0)
+    other = _one_shape(scene.with_shape(_other(scene.shape)), None, run, side=first.side)
+    return _timed(_combine(scene, first, other), t0)
+
+
+def _followable(scene, options):
+    """Fallbacks need a scene a branch can follow (a horizontal fiber, one contact angle) and
+    no start or per-loop angles of the caller's own."""
+    if scene.shape not in ("barrel", "clamshell") or scene.has_hysteresis:
+        return False
+    if any(options.get(k) is not None for k in ("initial", "contact_angles")):
+        return False
+    try:
+        br.check_parameter(scene, "volume")
+    except ValueError:
+        return False
+    return True
+
+
+class _Run:
+    """What every solve of one fallback run shares: the accuracy, the caller's options, the
+    shape asked for and the deadline."""
+
+    def __init__(self, accuracy, options, asked, deadline):
+        self.accuracy = accuracy
+        self.options = options
+        self.asked = asked
+        self.deadline = deadline
+
+    @property
+    def left(self):
+        return max(0.0, self.deadline - time.perf_counter())
+
+    def direct(self, scene, side=None):
+        """solve_mesh on ``scene`` with the caller's options, within the time left; a
+        clamshell at ``side`` when given (the caller's side only for the shape asked for)."""
+        opts = dict(self.options)
+        opts["max_time"] = min(opts.get("max_time", MAX_TIME), self.left)
+        if side is not None and scene.shape == "clamshell":
+            opts["side"] = side
+        elif scene.shape != self.asked:
+            opts.pop("side", None)
+        return solve_mesh(scene, accuracy=self.accuracy, **opts)
+
+    def working(self, scene):
+        """The branches' working resolution: the caller's edge length, else the first level
+        a solve at FALLBACK_ACCURACY plans."""
+        h = self.options.get("edge_length")
+        return h if h is not None else lv.plan(scene, accuracy=FALLBACK_ACCURACY).first
+
+
+def _other(shape):
+    return "clamshell" if shape == "barrel" else "barrel"
+
+
+def _topological(eq):
+    return tuple(e for e in eq.events if e.startswith(TOPOLOGICAL))
+
+
+def _one_shape(scene, direct, run, side=None):
+    """What ``scene``'s shape does: its direct solve (``direct`` if given), and if that fails
+    without turning, the continuation routes."""
+    if direct is None:
+        heavy = _heavy_end(scene, run)
+        if heavy is not None:
+            return heavy
+        direct = run.direct(scene, side)
+    if direct.converged:
+        return _Answer("equilibrium", "", eq=direct)
+    turned = _topological(direct)
+    if turned:
+        return _Answer("turned", f"the {scene.shape} {_verb(scene.shape)} ("
+                       + "; ".join(turned) + ")", eq=direct, side=_side_of(scene, direct),
+                       events=direct.events)
+    tried = []
+    for route in _routes(scene):
+        if run.left <= 0.0:
+            tried.append("fallback time budget exhausted")
+            break
+        answer = route(scene, run)
+        if answer is None:
+            continue
+        if answer.kind != "failed":
+            return replace(answer, events=direct.events + answer.events)
+        tried.append(answer.text)
+    text = (f"the direct solve did not converge ({_short(direct.reason)})"
+            + ("; " + "; ".join(tried) if tried else "; no continuation route applies"))
+    return _Answer("failed", text, eq=direct, events=direct.events)
+
+
+def _verb(shape):
+    return "rolled up" if shape == "barrel" else "closed round the fiber"
+
+
+def _side_of(scene, eq):
+    """Where the liquid of a turned state went: its centroid's (y, z) direction, else
+    gravity's side."""
+    if eq is not None and eq.centroid is not None:
+        c = np.asarray(eq.centroid[1:], dtype=np.float64)
+        if np.hypot(*c) > SIDE_MIN:
+            return tuple(c / np.hypot(*c))
+    return tuple(gravity_side(scene))
+
+
+def _short(reason, limit_chars=300):
+    return reason if len(reason) <= limit_chars else reason[:limit_chars] + " ..."
+
+
+# --- the continuation routes -------------------------------------------------------------
+
+
+def _routes(scene):
+    """The continuation routes that apply to a scene, in the order they are tried."""
+    routes = []
+    if scene.bond > 0.0 and scene.volume > _volume_start(scene):
+        routes.append(_volume_route)
+    if scene.bond > 0.0:
+        routes.append(_bond_route)
+    lo, hi = COMFORTABLE_ANGLES
+    if not lo <= scene.contact_angle <= hi:
+        routes.append(_angle_route)
+    return routes
+
+
+def _volume_start(scene):
+    return DETACH_START * 4.0 * math.pi / scene.bond
+
+
+def _volume_route(scene, run):
+    """From a lighter drop (DETACH_START x 4 pi / Bo) in volume: where that branch ends is
+    cached; the scene lies beyond the end, or the branch is followed up to it."""
+    end = _volume_end(scene.shape, scene.contact_angle, scene.bond)
+    past = _past_end(scene, end, "volume")
+    if past is not None:
+        return past
+    return _follow_route(scene, "volume", _volume_start(scene), run, end)
+
+
+def _bond_route(scene, run):
+    return _follow_route(scene, "bond", BOND_START * scene.bond, run)
+
+
+def _angle_route(scene, run):
+    lo, hi = COMFORTABLE_ANGLES
+    return _follow_route(scene, "contact_angle", min(max(scene.contact_angle, lo), hi), run)
+
+
+def _follow_route(scene, parameter, origin, run, known_end=None):
+    """Follow the branch from ``scene`` at ``origin`` of ``parameter`` to the scene's value.
+
+    Returns an _Answer: "equilibrium" (reached and refined), "ends" (a fold located by
+    clam3d.limit), "turned" (a topological change on the way), "failed".
+    """
+    target = br.value_of(scene, parameter)
+    start_scene = br.with_value(scene, parameter, origin)
+    label = f"continuation in {parameter} from {origin:.6g}"
+    working = run.working(start_scene)
+    start = solve_mesh(start_scene, edge_length=working, max_time=min(br.STATE_TIME, run.left))
+    if not start.converged or start.morphology != scene.shape:
+        return _Answer("failed", f"{label}: its start did not converge ({_short(start.reason, 160)})")
+    branch = br.follow(start_scene, parameter, target, start=start, edge_length=working,
+                       max_time=run.left)
+    states = len(branch.states)
+    while branch.end == "lost stability":
+        # the branch goes on, unstable: follow it from the first state past the crossing
+        value = branch.bracket[1]
+        branch = br.follow(br.with_value(scene, parameter, value), parameter, target,
+                           start=branch.failed_state, edge_length=working, max_time=run.left)
+        states += len(branch.states)
+        label += f" (lost stability at {value:.6g}, followed on unstable)"
+    if branch.end == "reached":
+        return _refined(scene, branch, run, f"{label} ({states} states)")
+    if branch.end == "topological change":
+        past = branch.failed_state
+        return _Answer("turned", f"the {scene.shape}'s branch ({label}) ends in a topological "
+                       f"change: {branch.reason}", eq=past, side=_side_of(scene, past),
+                       events=(f"{label}: {branch.reason}",))
+    if branch.end == "fold":
+        end = known_end if known_end is not None else _cached_limit(
+            scene.shape, scene.contact_angle, scene.bond, scene.volume, parameter, origin)
+        past = _past_end(scene, end, parameter)
+        if past is not None:
+            return past
+        return _Answer("failed", f"{label}: {branch.reason}; located, the end ("
+                       f"{_end_words(end, parameter)}) does not lie clearly before the scene")
+    return _Answer("failed", f"{label}: {branch.reason}")
+
+
+def _refined(scene, branch, run, label):
+    """The branch's last state (at the scene) refined to the accuracy asked for."""
+    opts = {k: v for k, v in run.options.items() if k not in ("side", "refinements")}
+    opts["max_time"] = min(opts.get("max_time", MAX_TIME), max(run.left, br.STATE_TIME))
+    if opts.get("edge_length") is not None:
+        opts["edge_length"] = branch.sizing
+    eq = solve_mesh(scene, accuracy=run.accuracy, initial=branch.last_mesh, **opts)
+    note = f"reached by {label}"
+    if eq.converged:
+        return _Answer("equilibrium", note, eq=replace(
+            eq, reason=f"the direct solve did not converge; {note}: {eq.reason}",
+            events=eq.events + (note,)))
+    turned = _topological(eq)
+    if turned:
+        return _Answer("turned", f"{note}, then refined: " + "; ".join(turned), eq=eq,
+                       side=_side_of(scene, eq), events=eq.events)
+    return _Answer("failed", f"{note}, but refining it did not converge ({_short(eq.reason)})")
+
+
+# --- branch ends ---------------------------------------------------------------------------
+
+
+def _heavy_end(scene, run):
+    """For a drop far heavier than the force-balance scale: the answer from its branch's end
+    when the scene lies beyond it, else None (solve it directly)."""
+    if scene.bond <= 0.0 or scene.bond * scene.volume <= HEAVY_FACTOR * 4.0 * math.pi:
+        return None
+    if scene.volume <= _volume_start(scene):
+        return None
+    end = _volume_end(scene.shape, scene.contact_angle, scene.bond)
+    past = _past_end(scene, end, "volume")
+    if past is None:
+        return None
+    return replace(past, text=f"Bo V_R = {scene.bond * scene.volume:.4g} is more than "
+                              f"{HEAVY_FACTOR:g} x 4 pi: checked against the branch's end "
+                              f"first; {past.text}")
+
+
+@functools.lru_cache(maxsize=64)
+def _volume_end(shape, contact_angle, bond):
+    """Where the branch of ``shape`` started at DETACH_START x 4 pi / Bo ends as V_R grows
+    (clam3d.limit; for a clamshell this is clam3d.detachment_volume)."""
+    start = DETACH_START * 4.0 * math.pi / bond
+    return _cached_limit(shape, contact_angle, bond, start, "volume", start)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_limit(shape, contact_angle, bond, volume, parameter, origin):
+    """clam3d.limit of the branch started at ``origin`` of ``parameter`` (the other values
+    those of the scene), towards the scene's value; None where limit refuses."""
+    from .scene import Scene
+
+    scene = Scene(volume, contact_angle, bond=bond, shape=shape)
+    start = br.with_value(scene, parameter, origin)
+    direction = 1 if br.value_of(scene, parameter) >= origin else -1
+    try:
+        return limit(start, parameter, direction, tolerance=END_TOLERANCE,
+                     accuracy=FALLBACK_ACCURACY, max_time=FALLBACK_TIME)
+    except ValueError:
+        return None
+
+
+def _past_end(scene, end, parameter):
+    """An "ends" or "turned" _Answer when ``scene`` lies clearly beyond the located ``end``
+    of its branch, else None."""
+    if end is None or end.kind not in ("fold", "topological change") or \
+            not math.isfinite(end.value):
+        return None
+    value = br.value_of(scene, parameter)
+    d = end.direction
+    unc = end.uncertainty if math.isfinite(end.uncertainty) else math.inf
+    last = end.branch.values[-1] if end.branch is not None and end.branch.values else end.value
+    if not d * value > max(d * end.value + END_MARGIN * unc, d * last):
+        return None
+    words = _end_words(end, parameter)
+    if end.kind == "fold":
+        return _Answer("ends", f"the {BRANCH_NAME[scene.shape]} branch folds at {words}, "
+                       f"{'below' if end.direction > 0 else 'above'} this drop's "
+                       f"{_symbol(parameter)} = {value:.6g}", limit=end, last=end.last,
+                       events=(f"branch end: {end.reason}",))
+    past = end.branch.failed_state if end.branch is not None else None
+    return _Answer("turned", f"the {BRANCH_NAME[scene.shape]} branch turns into the other "
+                   f"shape at {words}, {'below' if end.direction > 0 else 'above'} this "
+                   f"drop's {_symbol(parameter)} = {value:.6g}", eq=past,
+                   side=_side_of(scene, past), limit=end, last=end.last,
+                   events=(f"branch end: {end.reason}",))
+
+
+def _symbol(parameter):
+    return {"volume": "V_R", "bond": "Bo", "contact_angle": "theta"}[parameter]
+
+
+def _end_words(end, parameter):
+    unit = " deg" if parameter == "contact_angle" else ""
+    if end is None:
+        return "not located"
+    return (f"{_symbol(parameter)} = {end.value:.6g}{unit} (+- {end.uncertainty:.2g}"
+            f"{unit}, clam3d.limit: {end.kind})")
+
+
+# --- the answer ------------------------------------------------------------------------------
+
+
+def _combine(scene, first, other):
+    """The answer when the shape asked for did not hold: what the other shape does."""
+    shape, twin = scene.shape, _other(scene.shape)
+    if other.kind == "equilibrium":
+        eq = other.eq
+        if first.kind == "turned":
+            lead = f"the {shape} {_verb(shape)} into this {twin}"
+        else:
+            lead = f"the {shape} does not exist here, the drop is this {twin}"
+        return replace(eq, outcome=f"became {twin}", scene=scene,
+                       reason=f"{lead}: {first.text}; the {twin}: {eq.reason}",
+                       events=first.events + other.events)
+    ends = [a for a in (first, other) if a.kind == "ends"]
+    if ends and scene.bond > 0.0 and other.kind != "failed":
+        return _no_equilibrium(scene, first, other, ends[0])
+    if first.kind == "turned" and other.kind == "turned":
+        text = (f"neither shape holds: {first.text}, and the {twin} placed where the liquid "
+                f"went turned back ({other.text}); both are unstable here, and no "
+                "equilibrium of either was found")
+    else:
+        text = f"{first.text}; the {twin}: {other.text}"
+    base = first.eq if first.eq is not None else other.eq
+    return _failed(scene, _Answer("failed", text, eq=base, events=first.events + other.events))
+
+
+def _no_equilibrium(scene, first, other, end):
+    """No equilibrium: the drop falls off. NaN geometry, the located end in ``reason``."""
+    nan = math.nan
+    parts = [first.text, f"the {_other(scene.shape)}: {other.text}"]
+    reason = "no equilibrium: " + "; ".join(parts)
+    lim = end.limit
+    return Equilibrium(
+        energy=nan, pressure=nan, volume=scene.volume, area_lv=nan, area_sl=nan, length=nan,
+        thickness=nan, morphology="none", converged=True, residual=0.0, iterations=0,
+        wall_time=0.0, method="mesh", reason=reason, scene=scene, outcome="no equilibrium",
+        events=first.events + other.events, last_state=end.last,
+        estimates=Estimates(energy_error=0.0, method=(
+            f"no static state: the branch's end located at two resolutions (clam3d.limit), "
+            f"{lim.value:.6g} +- {lim.uncertainty:.2g}" if lim is not None else
+            "no static state")))
+
+
+def _failed(scene, answer):
+    eq = answer.eq
+    return replace(eq, outcome="failed", converged=False, scene=scene,
+                   reason=f"failed: {answer.text}", events=answer.events)
+
+
+def _timed(eq, t0):
+    return replace(eq, wall_time=time.perf_counter() - t0)
