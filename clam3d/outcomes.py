@@ -11,11 +11,11 @@ when it does not converge, these fallbacks (issue 13), so that a hard case ends 
    what turned into what.
 2. A direct solve that fails otherwise falls back on continuation (clam3d.branch.follow) from
    an easy state up to the scene's own parameters: in volume from a lighter drop (at
-   DETACH_START of the force-balance scale 4 pi / Bo, where clam3d.limit.detachment_volume
+   DETACH_START of the force-balance scale 4 pi / Bo, where clam3d.limits.detachment_volume
    starts), in Bond number from a nearly weightless drop, in contact angle from a
    comfortable angle. If the branch reaches the scene, the last state is refined to the
    accuracy asked for; if it ends first, the end is the answer: a fold or a topological
-   change located by clam3d.limit, with its uncertainty. The drop then goes to the other
+   change located by clam3d.limits, with its uncertainty. The drop then goes to the other
    shape as in 1; when neither shape holds it under gravity, the outcome is
    "no equilibrium" (the drop falls off) with the end that shows it.
 3. Only what remains is "failed", with its reason and the residual reached.
@@ -37,7 +37,7 @@ import numpy as np
 
 from . import branch as br
 from . import levels as lv
-from .limit import DETACH_START, limit
+from .limits import DETACH_START, limit
 from .mesh import Mesh
 from .meshsolve import TOPOLOGICAL, gravity_side, solve_mesh
 from .result import Equilibrium, Estimates
@@ -45,10 +45,7 @@ from .result import Equilibrium, Estimates
 #: Wall-time budget of the fallbacks after a failed direct solve [s] (clam3d.solve's
 #: ``fallback_time``); the direct solve keeps its own ``max_time``.
 FALLBACK_TIME = 900.0
-#: Energy accuracy whose first level is the branches' working resolution (as in
-#: clam3d.limit: the coarsest level that resolves the drop).
-FALLBACK_ACCURACY = 1e-2
-#: Relative tolerance to which a branch's end is located (clam3d.limit).
+#: Relative tolerance to which a branch's end is located (clam3d.limits).
 END_TOLERANCE = 0.01
 #: A scene counts as past an end when its parameter lies beyond the end by more than
 #: END_MARGIN times the end's uncertainty (and beyond the last state found on the branch).
@@ -173,10 +170,14 @@ class _Run:
         return solve_mesh(scene, accuracy=self.accuracy, **opts)
 
     def working(self, scene):
-        """The branches' working resolution: the caller's edge length, else the first level
-        a solve at FALLBACK_ACCURACY plans."""
+        """The branches' working resolution: the caller's edge length, else clam3d.limits'
+        (the first level a solve plans, uniform for barrels), so that a branch followed here
+        and an end located there share it."""
         h = self.options.get("edge_length")
-        return h if h is not None else lv.plan(scene, accuracy=FALLBACK_ACCURACY).first
+        if h is not None:
+            return h
+        return lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY,
+                       grade=0.0 if scene.shape == "barrel" else None).first
 
 
 def _other(shape):
@@ -279,7 +280,7 @@ def _follow_route(scene, parameter, origin, run, known_end=None):
     """Follow the branch from ``scene`` at ``origin`` of ``parameter`` to the scene's value.
 
     Returns an _Answer: "equilibrium" (reached and refined), "ends" (a fold located by
-    clam3d.limit), "turned" (a topological change on the way), "failed".
+    clam3d.limits), "turned" (a topological change on the way), "failed".
     """
     target = br.value_of(scene, parameter)
     start_scene = br.with_value(scene, parameter, origin)
@@ -357,14 +358,14 @@ def _heavy_end(scene, run):
 @functools.lru_cache(maxsize=64)
 def _volume_end(shape, contact_angle, bond):
     """Where the branch of ``shape`` started at DETACH_START x 4 pi / Bo ends as V_R grows
-    (clam3d.limit; for a clamshell this is clam3d.detachment_volume)."""
+    (clam3d.limits; for a clamshell this is clam3d.detachment_volume)."""
     start = DETACH_START * 4.0 * math.pi / bond
     return _cached_limit(shape, contact_angle, bond, start, "volume", start)
 
 
 @functools.lru_cache(maxsize=64)
 def _cached_limit(shape, contact_angle, bond, volume, parameter, origin):
-    """clam3d.limit of the branch started at ``origin`` of ``parameter`` (the other values
+    """clam3d.limits of the branch started at ``origin`` of ``parameter`` (the other values
     those of the scene), towards the scene's value; None where limit refuses."""
     from .scene import Scene
 
@@ -373,7 +374,7 @@ def _cached_limit(shape, contact_angle, bond, volume, parameter, origin):
     direction = 1 if br.value_of(scene, parameter) >= origin else -1
     try:
         return limit(start, parameter, direction, tolerance=END_TOLERANCE,
-                     accuracy=FALLBACK_ACCURACY, max_time=FALLBACK_TIME)
+                     max_time=FALLBACK_TIME)
     except ValueError:
         return None
 
@@ -413,7 +414,7 @@ def _end_words(end, parameter):
     if end is None:
         return "not located"
     return (f"{_symbol(parameter)} = {end.value:.6g}{unit} (+- {end.uncertainty:.2g}"
-            f"{unit}, clam3d.limit: {end.kind})")
+            f"{unit}, clam3d.limits: {end.kind})")
 
 
 # --- the answer ------------------------------------------------------------------------------
@@ -456,7 +457,7 @@ def _no_equilibrium(scene, first, other, end):
         wall_time=0.0, method="mesh", reason=reason, scene=scene, outcome="no equilibrium",
         events=first.events + other.events, last_state=end.last,
         estimates=Estimates(energy_error=0.0, method=(
-            f"no static state: the branch's end located at two resolutions (clam3d.limit), "
+            f"no static state: the branch's end located at two resolutions (clam3d.limits), "
             f"{lim.value:.6g} +- {lim.uncertainty:.2g}" if lim is not None else
             "no static state")))
 

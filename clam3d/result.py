@@ -219,7 +219,7 @@ class Equilibrium:
     last_state : Equilibrium or None
         Outcome "no equilibrium" from a branch's end (clam3d.outcomes): the last equilibrium
         on the branch before its end, the drop on the verge (at the finer resolution of
-        clam3d.limit); None otherwise.
+        clam3d.limits); None otherwise.
     """
 
     energy: float
