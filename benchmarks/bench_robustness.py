@@ -37,7 +37,8 @@ def run_case(case):
     wall = time.perf_counter() - t0
     return {"volume": v, "contact_angle": t, "bond": bo, "shape": shape,
             "outcome": eq.outcome, "morphology": eq.morphology, "converged": eq.converged,
-            "residual": eq.residual, "energy": eq.energy, "wall_time": wall,
+            "residual": eq.residual, "energy": eq.energy, "stable": eq.stable,
+            "wall_time": wall,
             "reason": eq.reason, "events": list(eq.events)}
 
 

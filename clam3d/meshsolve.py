@@ -243,7 +243,9 @@ def _equilibrium(scene, energy, attempts, angles, plan, tol, stability, start):
     if len(levels) == 1:
         estimates = _model_estimates(scene, values, best.sizing, plan.accuracy)
     shape, events = classify(mesh, scene.shape)
-    converged = result.converged and not events and estimates.met is not False
+    # a contact line that crept is a limit of the resolution, not a change of shape
+    turned = any(e.startswith(TOPOLOGICAL) for e in events)
+    converged = result.converged and not turned and estimates.met is not False
     events = _restart_events(attempts, best) + events
     reason = _reason(result, best, estimates, plan)
     if events:

@@ -11,7 +11,7 @@ when it does not converge, these fallbacks (issue 13), so that a hard case ends 
    what turned into what.
 2. A direct solve that fails otherwise falls back on continuation (clam3d.branch.follow) from
    an easy state up to the scene's own parameters: in volume from a lighter drop (at
-   DETACH_START of the force-balance scale 4 pi / Bo, where clam3d.limits.detachment_volume
+   DETACH_START of the force-balance scale 4 pi / Bo, where clam3d.detachment_volume
    starts), in Bond number from a nearly weightless drop, in contact angle from a
    comfortable angle. If the branch reaches the scene, the last state is refined to the
    accuracy asked for; if it ends first, the end is the answer: a fold or a topological
@@ -37,7 +37,8 @@ import numpy as np
 
 from . import branch as br
 from . import levels as lv
-from .limits import DETACH_START, limit
+from .detachment import DETACH_START, DETACH_START_MAX, detachment_volume
+from .limits import limit
 from .mesh import Mesh
 from .meshsolve import TOPOLOGICAL, gravity_side, solve_mesh
 from .result import Equilibrium, Estimates
@@ -254,7 +255,13 @@ def _routes(scene):
 
 
 def _volume_start(scene):
-    return DETACH_START * 4.0 * math.pi / scene.bond
+    return _start_volume(scene.bond)
+
+
+def _start_volume(bond):
+    """Where the volume route and the branch ends start: as clam3d.detachment's pendant
+    branch, DETACH_START x 4 pi / Bo, at most DETACH_START_MAX."""
+    return min(DETACH_START * 4.0 * math.pi / bond, DETACH_START_MAX)
 
 
 def _volume_route(scene, run):
@@ -357,9 +364,16 @@ def _heavy_end(scene, run):
 
 @functools.lru_cache(maxsize=64)
 def _volume_end(shape, contact_angle, bond):
-    """Where the branch of ``shape`` started at DETACH_START x 4 pi / Bo ends as V_R grows
-    (clam3d.limits; for a clamshell this is clam3d.detachment_volume)."""
-    start = DETACH_START * 4.0 * math.pi / bond
+    """Where the branch of ``shape`` started at _start_volume ends as V_R grows: for a
+    clamshell clam3d.detachment_volume (the pendant drop's fold, through the sagging barrel
+    where the clamshell closes round the fiber), for a barrel clam3d.limits."""
+    start = _start_volume(bond)
+    if shape == "clamshell":
+        try:
+            return detachment_volume(contact_angle, bond, tolerance=END_TOLERANCE,
+                                     max_time=FALLBACK_TIME)
+        except ValueError:
+            return None
     return _cached_limit(shape, contact_angle, bond, start, "volume", start)
 
 
@@ -423,6 +437,10 @@ def _end_words(end, parameter):
 def _combine(scene, first, other):
     """The answer when the shape asked for did not hold: what the other shape does."""
     shape, twin = scene.shape, _other(scene.shape)
+    if other.kind == "equilibrium" and other.eq.stable is False:
+        # an unstable equilibrium of the other shape is not where the drop goes
+        other = _Answer("unstable", f"the {twin} found is unstable (lowest eigenvalue "
+                        f"{min(other.eq.eigenvalues):.3g})", eq=other.eq, events=other.events)
     if other.kind == "equilibrium":
         eq = other.eq
         if first.kind == "turned":
@@ -435,7 +453,7 @@ def _combine(scene, first, other):
     ends = [a for a in (first, other) if a.kind == "ends"]
     if ends and scene.bond > 0.0 and other.kind != "failed":
         return _no_equilibrium(scene, first, other, ends[0])
-    if first.kind == "turned" and other.kind == "turned":
+    if first.kind == "turned" and other.kind in ("turned", "unstable"):
         text = (f"neither shape holds: {first.text}, and the {twin} placed where the liquid "
                 f"went turned back ({other.text}); both are unstable here, and no "
                 "equilibrium of either was found")
