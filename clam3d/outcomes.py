@@ -201,9 +201,7 @@ def _one_shape(scene, direct, run, side=None):
         return _Answer("equilibrium", "", eq=direct)
     turned = _topological(direct)
     if turned:
-        return _Answer("turned", f"the {scene.shape} {_verb(scene.shape)} ("
-                       + "; ".join(turned) + ")", eq=direct, side=_side_of(scene, direct),
-                       events=direct.events)
+        return _turned(scene, direct, turned, run)
     tried = []
     for route in _routes(scene):
         if run.left <= 0.0:
@@ -218,6 +216,23 @@ def _one_shape(scene, direct, run, side=None):
     text = (f"the direct solve did not converge ({_short(direct.reason)})"
             + ("; " + "; ".join(tried) if tried else "; no continuation route applies"))
     return _Answer("failed", text, eq=direct, events=direct.events)
+
+
+def _turned(scene, direct, turned, run):
+    """A direct solve that turned into the other shape. Under gravity it started from the
+    weightless shape, far from the sagged one, so the turn may be the path's: the branch is
+    followed up in Bo first, and only if that does not reach the scene did the shape turn."""
+    text = f"the {scene.shape} {_verb(scene.shape)} (" + "; ".join(turned) + ")"
+    if scene.bond > 0.0 and run.left > 0.0:
+        answer = _bond_route(scene, run)
+        if answer.kind in ("equilibrium", "ends"):
+            return replace(answer, events=direct.events + answer.events)
+        if answer.kind == "turned":
+            return replace(answer, text=f"{text}, and {answer.text}",
+                           events=direct.events + answer.events)
+        text += f"; {answer.text}"
+    return _Answer("turned", text, eq=direct, side=_side_of(scene, direct),
+                   events=direct.events)
 
 
 def _verb(shape):

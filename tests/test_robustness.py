@@ -1,7 +1,8 @@
-"""Hard mesh cases end in a stated outcome: converged, or a failure said in the result.
+"""Hard mesh cases end in physics: an equilibrium, the other shape, no equilibrium, or a
+failure said in the result (clam3d.outcomes, issue 13).
 
-Never NaN, never a vertex inside the fiber, never a silently wrong shape (a barrel that
-rolled up is not reported as a converged barrel).
+Never NaN in a state returned, never a vertex inside the fiber, never a silently wrong shape
+(a barrel that rolled up is not reported as a converged barrel).
 """
 
 import math
@@ -10,22 +11,40 @@ import numpy as np
 import pytest
 
 import clam3d
-from clam3d import Scene
+from clam3d import Scene, outcomes
+from clam3d.result import OUTCOMES
+
+GEOMETRY = ("energy", "pressure", "volume", "area_lv", "area_sl", "length", "thickness")
 
 
-def check_outcome(eq):
-    for name in ("energy", "pressure", "volume", "area_lv", "area_sl", "length", "thickness",
-                 "residual"):
+def check_state(eq):
+    """A state with a mesh: finite numbers, no vertex inside the fiber."""
+    for name in GEOMETRY + ("residual",):
         assert math.isfinite(getattr(eq, name)), name
     r = np.hypot(eq.vertices[:, 1], eq.vertices[:, 2])
     # the one-sided constraint projects vertices onto r = 1; rounding may leave 1 - 1e-15
     assert r.min() >= 1.0 - 1e-12
+
+
+def check_outcome(eq):
+    assert eq.outcome in OUTCOMES and eq.reason
+    if eq.outcome == "no equilibrium":
+        # no static state: NaN geometry by design, the end that shows it in the reason
+        assert eq.morphology == "none" and math.isnan(eq.energy)
+        assert "no equilibrium" in eq.reason
+        if eq.last_state is not None:
+            check_state(eq.last_state)
+        return
+    check_state(eq)
     if eq.converged:
         assert eq.residual <= eq.tol
         assert eq.morphology in ("barrel", "clamshell")
         assert eq.volume == pytest.approx(eq.scene.volume, rel=1e-9)
-    else:
-        assert eq.reason  # says why
+    if eq.outcome.startswith("became "):
+        # the equilibrium returned is the other shape's, and the reason says what turned
+        assert eq.converged and eq.morphology == eq.outcome.split()[1] != eq.scene.shape
+    if eq.outcome == "converged":
+        assert eq.converged and eq.morphology == eq.scene.shape
     if eq.morphology not in ("barrel", "clamshell"):
         assert not eq.converged
 
@@ -51,3 +70,100 @@ def test_hard_cases_state_their_outcome(volume, theta, bond, shape):
 def test_wide_grid_states_its_outcome(volume, theta, bond, shape):
     eq = clam3d.solve(Scene(volume, theta, bond=bond, shape=shape), method="mesh", max_time=120.0)
     check_outcome(eq)
+
+
+# --- each outcome reached by a scene ------------------------------------------------------
+
+
+def test_a_drop_that_slides_has_no_equilibrium():
+    # a vertical fiber without hysteresis holds no drop: exact, no mesh
+    eq = clam3d.solve(Scene(100.0, 30.0, bond=0.01, gravity=(-1.0, 0.0, 0.0)))
+    assert eq.outcome == "no equilibrium" and eq.morphology == "none"
+
+
+def test_a_direct_solve_that_stalls_is_failed_with_its_residual_without_fallbacks():
+    # V_R 300, 90 deg, Bo 0.1 (Bo V_R = 30, 2.4 x 4 pi): the direct solve stalls on main in
+    # ~6 s; without fallbacks that is the answer, "failed", with the residual it reached
+    eq = clam3d.solve(Scene(300.0, 90.0, bond=0.1), method="mesh", max_time=60.0,
+                      fallbacks=False)
+    check_outcome(eq)
+    assert eq.outcome == "failed" and not eq.converged and eq.residual > eq.tol
+
+
+@pytest.fixture(scope="module")
+def small_states():
+    """Converged barrel and clamshell of a small easy drop (a few seconds each)."""
+    barrel_eq = clam3d.solve_mesh(Scene(5.0, 90.0, shape="barrel"), max_time=60.0)
+    clam_eq = clam3d.solve_mesh(Scene(5.0, 90.0, shape="clamshell"), max_time=60.0)
+    assert barrel_eq.converged and clam_eq.converged
+    return barrel_eq, clam_eq
+
+
+def test_a_shape_that_turns_becomes_the_stable_other(small_states):
+    # the decision rules on real states: a barrel that turned, a clamshell that holds
+    barrel_eq, clam_eq = small_states
+    scene = barrel_eq.scene
+    first = outcomes._Answer("turned", "the barrel rolled up (test)", eq=barrel_eq)
+    other = outcomes._Answer("equilibrium", "", eq=clam_eq)
+    eq = outcomes._combine(scene, first, other)
+    check_outcome(eq)
+    assert eq.outcome == "became clamshell" and eq.scene is scene
+    assert "rolled up into this clamshell" in eq.reason
+    # an unstable other shape is not where the drop goes: no "became", and no equilibrium
+    # claimed (both shapes failed to hold)
+    unstable = outcomes._Answer("equilibrium", "", eq=_unstable(clam_eq))
+    eq = outcomes._combine(scene, first, unstable)
+    check_outcome(eq)
+    assert eq.outcome == "failed" and "unstable" in eq.reason
+
+
+def test_a_branch_end_under_gravity_is_no_equilibrium(small_states):
+    # a branch that ends (a fold located before the scene) and another shape that does not
+    # hold: the drop falls off; the drop on the verge is kept
+    barrel_eq, clam_eq = small_states
+    scene = Scene(500.0, 90.0, bond=0.1, shape="clamshell")
+    end = outcomes._Answer("ends", "the pendant clamshell branch folds at V_R = 100 (test)",
+                           last=clam_eq)
+    other = outcomes._Answer("turned", "the barrel rolled up (test)", eq=barrel_eq)
+    eq = outcomes._combine(scene, end, other)
+    check_outcome(eq)
+    assert eq.outcome == "no equilibrium" and "folds at V_R = 100" in eq.reason
+    assert eq.last_state is clam_eq
+    # without gravity nothing falls off: the same ends are a failure, said as such
+    eq = outcomes._combine(scene.with_bond(0.0), end, other)
+    assert eq.outcome == "failed"
+
+
+def _unstable(eq):
+    from dataclasses import replace
+
+    return replace(eq, stability=replace(eq.stability, stable=False,
+                                         eigenvalues=(-0.5,) + tuple(eq.eigenvalues)))
+
+
+REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/bench_robustness.py
+    # the clamshell's contact line closes round the fiber (continued in theta from 30 deg:
+    # between 20 and 18 deg); the barrel holds (~20 s)
+    (300.0, 5.0, 0.0, "clamshell", "became barrel"),
+    # the direct solve stalls; continued in Bo from 0.0005 the barrel reaches the scene (~45 s)
+    (300.0, 5.0, 0.01, "barrel", "converged"),
+    # ... and the clamshell closes round the fiber into that barrel: the neighbours agree
+    (300.0, 5.0, 0.01, "clamshell", "became barrel"),
+    # Bo V_R = 30 against a pendant fold at V_R ~ 38 and a barrel that rolls up at ~76 (~6 min)
+    (300.0, 90.0, 0.1, "clamshell", "no equilibrium"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("volume, theta, bond, shape, outcome", REAL_OUTCOMES)
+def test_each_outcome_is_reached_by_a_scene(volume, theta, bond, shape, outcome):
+    eq = clam3d.solve(Scene(volume, theta, bond=bond, shape=shape), method="mesh",
+                      max_time=120.0)
+    check_outcome(eq)
+    assert eq.outcome == outcome, eq.reason
+    if outcome == "became barrel":
+        # the barrel it became is the barrel solved as such: the same energy to its error bars
+        direct = clam3d.solve(Scene(volume, theta, bond=bond, shape="barrel"), method="mesh",
+                              max_time=120.0)
+        assert direct.outcome == "converged", direct.reason
+        assert abs(eq.energy - direct.energy) <= 2.0 * (eq.energy_error + direct.energy_error)
