@@ -125,9 +125,20 @@ def solve(scene, accuracy=None, options=None):
         first = _one_shape(scene, direct, run)
     if first.kind == "equilibrium":
         return _timed(first.eq, t0)
+    twin = scene.with_shape(_other(scene.shape))
     if first.kind == "failed":
-        return _timed(_failed(scene, first), t0)
-    other = _one_shape(scene.with_shape(_other(scene.shape)), None, run, side=first.side)
+        # the shape asked for was not found: where the other one holds (a direct solve of
+        # it, no fallbacks of its own), the drop is that; else the failure stands
+        other = _Answer("failed", "not tried: fallback time budget exhausted")
+        if run.left > 0.0:
+            eq = run.direct(twin)
+            other = (_Answer("equilibrium", "", eq=eq, events=eq.events)
+                     if eq.converged and eq.stable else
+                     _Answer("failed", f"its direct solve found no stable state "
+                             f"(converged {eq.converged}, stable {eq.stable}: "
+                             f"{_short(eq.reason, 160)})"))
+        return _timed(_combine(scene, first, other), t0)
+    other = _one_shape(twin, None, run, side=first.side)
     return _timed(_combine(scene, first, other), t0)
 
 
@@ -460,6 +471,9 @@ def _combine(scene, first, other):
         eq = other.eq
         if first.kind == "turned":
             lead = f"the {shape} {_verb(shape)} into this {twin}"
+        elif first.kind == "failed":
+            lead = (f"the {shape} was not found (neither its direct solve nor a "
+                    f"continuation reached this scene), and a stable {twin} holds the drop here")
         else:
             lead = f"the {shape} does not exist here, the drop is this {twin}"
         return replace(eq, outcome=f"became {twin}", scene=scene,

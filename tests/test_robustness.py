@@ -149,6 +149,9 @@ REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/
     (300.0, 5.0, 0.01, "barrel", "converged"),
     # ... and the clamshell closes round the fiber into that barrel: the neighbours agree
     (300.0, 5.0, 0.01, "clamshell", "became barrel"),
+    # the sagging barrel's branch in Bo stops at ~0.019 and no route reaches Bo 0.05; a
+    # stable clamshell holds the drop (~70 s on a loaded machine)
+    (100.0, 20.0, 0.05, "barrel", "became clamshell"),
     # Bo V_R = 30 against a pendant fold at V_R ~ 38 and a barrel that rolls up at ~76 (~6 min)
     (300.0, 90.0, 0.1, "clamshell", "no equilibrium"),
 ]
