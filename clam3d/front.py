@@ -145,7 +145,8 @@ def solve(scene, method="auto", accuracy=None, **options):
         callback, ...) and, for vertical_shooting, ``rtol``. The mesh path's fallbacks
         (clam3d.outcomes) take ``fallbacks`` (default True; False returns the direct solve
         as it is) and ``fallback_time`` [s], their budget after a failed direct solve
-        (default clam3d.outcomes.FALLBACK_TIME; ``max_time`` stays the direct solve's).
+        (default clam3d.outcomes.FALLBACK_TIME, at most FALLBACK_FACTOR x ``max_time``;
+        ``max_time`` stays the direct solve's).
 
     Returns
     -------
@@ -302,6 +303,9 @@ def _compare(scene, reason, effects, accuracy, options):
     """
     opts = dict(options)
     opts.setdefault("tol", COMPARE_TOL)
+    # each shape is a candidate of its own: a candidate that turns into the other is not
+    # followed into it (clam3d.outcomes), the other candidate answers for it
+    opts.setdefault("fallbacks", False)
     level = acc.DEFAULT_ACCURACY if accuracy is None else accuracy
     candidates, missing = [], []
     for shape in ("barrel", "clamshell"):
@@ -315,9 +319,10 @@ def _compare(scene, reason, effects, accuracy, options):
         candidates.append(eq)
     if not candidates:
         raise NotImplementedError("; ".join(missing))
-    # a candidate that became the other shape, or found no equilibrium, has no energy of its
-    # own to compare: it is listed, and answers only when no candidate is an equilibrium
-    held = [c for c in candidates if c.outcome == "converged"]
+    # a candidate that became the other shape, or found no equilibrium (a caller's
+    # fallbacks=True), has no energy of its own to compare: it is listed, and answers only
+    # when no other candidate is left
+    held = [c for c in candidates if c.outcome in ("converged", "failed")]
     if not held:
         first = candidates[0]
         return replace(first, reason=f"{reason} (no candidate is an equilibrium of its own "

@@ -44,8 +44,10 @@ from .meshsolve import TOPOLOGICAL, gravity_side, solve_mesh
 from .result import Equilibrium, Estimates
 
 #: Wall-time budget of the fallbacks after a failed direct solve [s] (clam3d.solve's
-#: ``fallback_time``); the direct solve keeps its own ``max_time``.
+#: ``fallback_time``): at most FALLBACK_TIME, and FALLBACK_FACTOR times the direct solve's
+#: ``max_time``, so that a caller's short budget stays short.
 FALLBACK_TIME = 900.0
+FALLBACK_FACTOR = 5.0
 #: Relative tolerance to which a branch's end is located (clam3d.limits).
 END_TOLERANCE = 0.01
 #: A scene counts as past an end when its parameter lies beyond the end by more than
@@ -98,7 +100,8 @@ def solve(scene, accuracy=None, options=None):
         Relative energy accuracy (solve_mesh's default when None).
     options : dict, optional
         solve_mesh's options, plus ``fallbacks`` (bool, default True: False returns the
-        direct solve as it is) and ``fallback_time`` [s] (default FALLBACK_TIME).
+        direct solve as it is) and ``fallback_time`` [s] (default FALLBACK_TIME, at most
+        FALLBACK_FACTOR x ``max_time``).
 
     Returns
     -------
@@ -109,7 +112,8 @@ def solve(scene, accuracy=None, options=None):
     """
     options = dict(options or {})
     fallbacks = options.pop("fallbacks", True)
-    budget = float(options.pop("fallback_time", FALLBACK_TIME))
+    budget = float(options.pop("fallback_time", min(
+        FALLBACK_TIME, FALLBACK_FACTOR * options.get("max_time", MAX_TIME))))
     if not fallbacks or not _followable(scene, options):
         return solve_mesh(scene, accuracy=accuracy, **options)
     t0 = time.perf_counter()

@@ -56,7 +56,7 @@ def no_mesh(monkeypatch):
     """Make every way of building a mesh fail loudly."""
     def refuse(*args, **kwargs):
         raise AssertionError("a mesh was built")
-    monkeypatch.setattr(front, "solve_mesh", refuse)
+    monkeypatch.setattr(clam3d.outcomes, "solve_mesh", refuse)
     monkeypatch.setattr(clam3d.mesh, "revolve", refuse)
     monkeypatch.setattr(clam3d.start, "clamshell_start", refuse)
 
