@@ -39,7 +39,6 @@ from . import branch as br
 from . import levels as lv
 from .detachment import DETACH_START, DETACH_START_MAX, detachment_volume
 from .limits import limit
-from .mesh import Mesh
 from .meshsolve import TOPOLOGICAL, gravity_side, solve_mesh
 from .result import Equilibrium, Estimates
 

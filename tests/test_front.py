@@ -8,7 +8,6 @@ import pytest
 
 import barrel
 import clam3d
-import clam3d.front as front
 from clam3d import Scene, choose
 
 HORIZONTAL = (0.0, 0.0, -1.0)

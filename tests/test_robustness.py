@@ -53,7 +53,8 @@ DEFAULT = [  # (V_R, theta, Bo, shape)
     (5.0, 150.0, 0.0, "clamshell"),
     (50.0, 30.0, 0.0218, "clamshell"),
     (200.0, 5.0, 0.0, "barrel"),
-    (100.0, 20.0, 0.05, "barrel"),
+    # ends "became clamshell" after a continuation in Bo (25 to 70 s): with the slow cases
+    pytest.param(100.0, 20.0, 0.05, "barrel", marks=pytest.mark.slow),
 ]
 WIDE = [(v, t, bo, shape) for v in (5.0, 300.0, 3000.0) for t in (5.0, 30.0, 90.0, 150.0)
         for bo in (0.0, 0.01, 0.1) for shape in ("barrel", "clamshell")]
@@ -66,6 +67,7 @@ def test_hard_cases_state_their_outcome(volume, theta, bond, shape):
 
 
 @pytest.mark.slow
+@pytest.mark.grid  # hours: pytest -m grid, or benchmarks/bench_robustness.py for the table
 @pytest.mark.parametrize("volume, theta, bond, shape", WIDE)
 def test_wide_grid_states_its_outcome(volume, theta, bond, shape):
     eq = clam3d.solve(Scene(volume, theta, bond=bond, shape=shape), method="mesh", max_time=120.0)
@@ -158,6 +160,7 @@ REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/
 
 
 @pytest.mark.slow
+@pytest.mark.grid  # 1 to 6 minutes a scene
 @pytest.mark.parametrize("volume, theta, bond, shape, outcome", REAL_OUTCOMES)
 def test_each_outcome_is_reached_by_a_scene(volume, theta, bond, shape, outcome):
     eq = clam3d.solve(Scene(volume, theta, bond=bond, shape=shape), method="mesh",
