@@ -148,8 +148,18 @@ def end_group(proc):
         pass
 
 
-N_SLEEP = 40
-SLEEP = ["sweep", "sleep", "--index", f"0:{N_SLEEP - 1}:1", "--seconds", "0.15", "--no-progress"]
+# 80 points of 0.15 s on 2 workers: a 6 s window in which to kill the sweep mid-run. (With 40,
+# a 3 s window, a test process held up on a loaded machine once sent its SIGINT after the
+# sweep had finished.) The Ctrl-C test stops early, so it takes more points (15 s window).
+N_SLEEP = 80
+N_CTRL_C = 200
+
+
+def sleep_sweep(n):
+    return ["sweep", "sleep", "--index", f"0:{n - 1}:1", "--seconds", "0.15", "--no-progress"]
+
+
+SLEEP = sleep_sweep(N_SLEEP)
 
 
 def kill_and_resume(store, where):
@@ -214,7 +224,7 @@ def test_dask_client_is_the_same_code_path(tmp_path, cluster):
 @pytest.mark.parametrize("whole_group", [False, True], ids=["parent", "terminal"])
 def test_ctrl_c_exits_cleanly_with_what_was_stored(tmp_path, whole_group):
     store = str(tmp_path / "runs.sqlite")
-    proc = cli(*SLEEP, "--store", store, "--workers", "2")
+    proc = cli(*sleep_sweep(N_CTRL_C), "--store", store, "--workers", "2")
     try:
         wait_for_rows(store, 4, proc)
         # a terminal's Ctrl-C reaches the whole foreground group, workers included
@@ -225,8 +235,8 @@ def test_ctrl_c_exits_cleanly_with_what_was_stored(tmp_path, whole_group):
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "interrupted; rerun the same command to resume" in err
     stored = rows(store)
-    assert 4 <= len(stored) < N_SLEEP and all(r["status"] == "ok" for r in stored.values())
-    assert f"{len(stored)} ok, 0 failed, {N_SLEEP - len(stored)} not stored" in out
+    assert 4 <= len(stored) < N_CTRL_C and all(r["status"] == "ok" for r in stored.values())
+    assert f"{len(stored)} ok, 0 failed, {N_CTRL_C - len(stored)} not stored" in out
     con = sqlite3.connect(store)
     assert con.execute("SELECT interrupted FROM runs").fetchone()[0] == 1
     con.close()
