@@ -108,7 +108,8 @@ def test_hard_corners_converge_or_say_why(volume, theta):
     assert np.hypot(eq.vertices[:, 1], eq.vertices[:, 2]).min() >= 1.0 - 1e-12
 
 
-@pytest.mark.parametrize("theta", [pytest.param(0.0, marks=pytest.mark.slow), 2.0])
+@pytest.mark.parametrize("theta", [0.0, 2.0])  # 12 to 25 s each
+@pytest.mark.slow
 def test_near_complete_wetting_is_a_stated_outcome(theta):
     # Below about 4 deg the discrete contact line creeps (the first ring of triangles flattens
     # onto the fiber) and Newton may stall before 1e-9: the result must then say so, and still
