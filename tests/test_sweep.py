@@ -110,10 +110,17 @@ def test_failures_are_stored_with_their_reason_and_rerun_only_when_asked(tmp_pat
     assert {i: after[i] for i in (0, 3)} == ok_rows
 
 
+def _as_from_a_terminal():
+    # a command started from a terminal has Ctrl-C's default disposition; a test run started
+    # in the background of a non-interactive shell has SIGINT ignored, which its children
+    # would inherit (Python then installs no KeyboardInterrupt handler)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def cli(*args, **kwargs):
     return subprocess.Popen([sys.executable, "-m", "fits.cli", *args], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, **kwargs)
+                            start_new_session=True, preexec_fn=_as_from_a_terminal, **kwargs)
 
 
 def count_rows(path):
