@@ -155,9 +155,9 @@ def end_group(proc):
         pass
 
 
-# 80 points of 0.15 s on 2 workers: a 6 s window in which to kill the sweep mid-run. (With 40,
-# a 3 s window, a test process held up on a loaded machine once sent its SIGINT after the
-# sweep had finished.) The Ctrl-C test stops early, so it takes more points (15 s window).
+# 80 points of 0.15 s on 2 workers: a 6 s window in which to kill the sweep mid-run, a margin
+# for a test process held up on a loaded machine. The Ctrl-C test stops early, so it takes
+# more points (a 15 s window) at no cost.
 N_SLEEP = 80
 N_CTRL_C = 200
 
