@@ -166,7 +166,7 @@ def centroid(mesh):
     (clam3d.newton.closure_volume, gravity_closure)."""
     vol = _kernels.face_terms(mesh.vertices, mesh.faces, 0.0, 0.0, 0.0)[1] + closure_volume(mesh)
     moments = [_kernels.face_terms(mesh.vertices, mesh.faces, *(-np.eye(3)[k]))[2]
-               + gravity_closure(mesh, tuple(-np.eye(3)[k]))[0] for k in range(3)]
+               + gravity_closure(mesh, tuple(-np.eye(3)[k]), order=0)[0] for k in range(3)]
     return tuple(float(m / vol) for m in moments)
 
 

@@ -145,24 +145,31 @@ def closure_volume(mesh):
     return float(np.sum(m * s))
 
 
+def _plus(a, b):
+    return None if a is None else a + b
+
+
 class _Dual:
     """Value, gradient (k, 4) and Hessian (k, 4, 4) of k per-edge functions of the contact
-    edge's (x_i, phi_i, x_j, phi_j): second-order forward differentiation, exact to rounding."""
+    edge's (x_i, phi_i, x_j, phi_j): second-order forward differentiation, exact to rounding.
+    A gradient or Hessian of None is not carried (gravity_closure's ``order``)."""
 
     __slots__ = ("v", "g", "h")
+    __array_ufunc__ = None     # ndarray * _Dual: numpy defers to _Dual.__rmul__
 
     def __init__(self, v, g, h):
         self.v, self.g, self.h = v, g, h
 
     def __add__(self, o):
         if isinstance(o, _Dual):
-            return _Dual(self.v + o.v, self.g + o.g, self.h + o.h)
+            return _Dual(self.v + o.v, _plus(self.g, o.g), _plus(self.h, o.h))
         return _Dual(self.v + o, self.g, self.h)
 
     __radd__ = __add__
 
     def __neg__(self):
-        return _Dual(-self.v, -self.g, -self.h)
+        return _Dual(-self.v, None if self.g is None else -self.g,
+                     None if self.h is None else -self.h)
 
     def __sub__(self, o):
         return self + (-o)
@@ -171,24 +178,37 @@ class _Dual:
         return (-self) + o
 
     def __mul__(self, o):
-        if isinstance(o, _Dual):
-            outer = self.g[:, :, None] * o.g[:, None, :]
-            return _Dual(self.v * o.v, self.v[:, None] * o.g + o.v[:, None] * self.g,
-                         self.v[:, None, None] * o.h + o.v[:, None, None] * self.h
-                         + outer + outer.transpose(0, 2, 1))
-        return _Dual(self.v * o, self.g * o, self.h * o)
+        if not isinstance(o, _Dual):
+            og, oh = (o[:, None], o[:, None, None]) if np.ndim(o) else (o, o)
+            return _Dual(self.v * o, None if self.g is None else self.g * og,
+                         None if self.h is None else self.h * oh)
+        if self.g is None:
+            return _Dual(self.v * o.v, None, None)
+        g = self.v[:, None] * o.g + o.v[:, None] * self.g
+        if self.h is None:
+            return _Dual(self.v * o.v, g, None)
+        outer = self.g[:, :, None] * o.g[:, None, :]
+        return _Dual(self.v * o.v, g, self.v[:, None, None] * o.h + o.v[:, None, None] * self.h
+                     + outer + outer.transpose(0, 2, 1))
 
     __rmul__ = __mul__
 
     def _chain(self, f, f1, f2):
+        if self.g is None:
+            return _Dual(f, None, None)
+        g = f1[:, None] * self.g
+        if self.h is None:
+            return _Dual(f, g, None)
         outer = self.g[:, :, None] * self.g[:, None, :]
-        return _Dual(f, f1[:, None] * self.g, f1[:, None, None] * self.h + f2[:, None, None] * outer)
+        return _Dual(f, g, f1[:, None, None] * self.h + f2[:, None, None] * outer)
 
     def sin(self):
-        return self._chain(np.sin(self.v), np.cos(self.v), -np.sin(self.v))
+        s = np.sin(self.v)
+        return self._chain(s, None if self.g is None else np.cos(self.v), -s)
 
     def cos(self):
-        return self._chain(np.cos(self.v), -np.sin(self.v), -np.cos(self.v))
+        c = np.cos(self.v)
+        return self._chain(c, None if self.g is None else -np.sin(self.v), -c)
 
 
 def _cross(u, v):
@@ -201,9 +221,11 @@ _GAP_NODES, _GAP_WEIGHTS = np.polynomial.legendre.leggauss(8)
 _GAP_NODES, _GAP_WEIGHTS = 0.5 * (_GAP_NODES + 1.0), 0.5 * _GAP_WEIGHTS
 
 
-def gravity_closure(mesh, gravity):
+def gravity_closure(mesh, gravity, order=2):
     """The gravity integral's flux through the chord-arc gaps of the contact edges, with its
     derivatives in (x_i, phi_i, x_j, phi_j) per edge: (total, grad (k, 4), hess (k, 4, 4)).
+    ``order`` 0 or 1 leaves out the derivatives not asked for (returned as None): the energy
+    alone, or its gradient, costs a fraction of the Hessian.
 
     The gap of edge i -> j is the ruled ribbon q(s, u) = c(s) + u (h(s) - c(s)) between the
     chord c(s) and the arc h(s) = (cos, sin)(phi_i + s d) at x(s) = x_i + s (x_j - x_i); the flux
@@ -215,35 +237,46 @@ def gravity_closure(mesh, gravity):
     i, j = e[:, 0], e[:, 1]
     x = mesh.vertices[:, 0]
     phi = mesh.phi
-    zero_g, zero_h = np.zeros((k, 4)), np.zeros((k, 4, 4))
+    # One row per (edge, Gauss node): the quadrature is a sum over rows, not a Python loop.
+    q = len(_GAP_NODES)
+    rows = k * q
+    zero_g = np.zeros((rows, 4)) if order >= 1 else None
+    zero_h = np.zeros((rows, 4, 4)) if order >= 2 else None
 
     def var(value, slot):
+        value = np.repeat(value, q)
+        if zero_g is None:
+            return _Dual(value, None, None)
         g = zero_g.copy()
         g[:, slot] = 1.0
         return _Dual(value, g, zero_h)
 
     xi, pi, xj = var(x[i], 0), var(phi[i], 1), var(x[j], 2)
-    d = var(_wrap(phi[j] - phi[i]), 3) - _Dual(np.zeros(k), zero_g + [0, 1, 0, 0], zero_h)
+    d = var(_wrap(phi[j] - phi[i]), 3) - _Dual(np.zeros(rows), _plus(zero_g, [0, 1, 0, 0]),
+                                                zero_h)
     gx, gy, gz = (float(q) for q in gravity)
+    s = np.tile(_GAP_NODES, k)
     pj = pi + d
     a = (pi.cos(), pi.sin())
     b = (pj.cos(), pj.sin())
     cp = (b[0] - a[0], b[1] - a[1])
-    total = _Dual(np.zeros(k), zero_g, zero_h)
-    for s, w in zip(_GAP_NODES, _GAP_WEIGHTS):
-        c = (a[0] + s * cp[0], a[1] + s * cp[1])
-        theta = pi + s * d
-        ct, st = theta.cos(), theta.sin()
-        dd = (ct - c[0], st - c[1])
-        ddp = (-(d * st) - cp[0], d * ct - cp[1])
-        alpha = _cross(cp, dd)
-        beta = _cross(ddp, dd)
-        xs = xi + s * (xj - xi)
-        gc = gy * c[0] + gz * c[1]
-        gd = gy * dd[0] + gz * dd[1]
-        moment = gc * alpha + 0.5 * (gc * beta + gd * alpha) + (1.0 / 3.0) * (gd * beta)
-        flux = (-0.5 * gx) * (xs * xs) * (alpha + 0.5 * beta) - xs * moment
-        total = total + (-w) * flux
+    c = (a[0] + s * cp[0], a[1] + s * cp[1])
+    theta = pi + s * d
+    ct, st = theta.cos(), theta.sin()
+    dd = (ct - c[0], st - c[1])
+    ddp = (-(d * st) - cp[0], d * ct - cp[1])
+    alpha = _cross(cp, dd)
+    beta = _cross(ddp, dd)
+    xs = xi + s * (xj - xi)
+    gc = gy * c[0] + gz * c[1]
+    gd = gy * dd[0] + gz * dd[1]
+    moment = gc * alpha + 0.5 * (gc * beta + gd * alpha) + (1.0 / 3.0) * (gd * beta)
+    flux = (-0.5 * gx) * (xs * xs) * (alpha + 0.5 * beta) - xs * moment
+    w = -_GAP_WEIGHTS
+    total = _Dual(flux.v.reshape(k, q) @ w,
+                  None if flux.g is None else np.einsum("kqa,q->ka", flux.g.reshape(k, q, 4), w),
+                  None if flux.h is None
+                  else np.einsum("kqab,q->kab", flux.h.reshape(k, q, 4, 4), w))
     return float(np.sum(total.v)), total.g, total.h
 
 
@@ -253,7 +286,7 @@ def closed_terms(mesh, energy):
     out = dict(energy.terms(mesh))
     out["volume"] = out["volume"] + closure_volume(mesh)
     if energy.bond != 0.0:
-        gap = gravity_closure(mesh, energy.gravity)[0]
+        gap = gravity_closure(mesh, energy.gravity, order=0)[0]
         out["gravity"] = out["gravity"] + gap
         out["energy"] = out["energy"] + energy.bond * gap
     return out
@@ -348,7 +381,7 @@ def reduced_gradient(mesh, energy, pressure, dirs, conormal):
     b += cb
     g -= pressure * cb
     if energy.bond != 0.0:
-        _, gg, _ = gravity_closure(mesh, energy.gravity)
+        _, gg, _ = gravity_closure(mesh, energy.gravity, order=1)
         e = mesh.contact_edges
         for k, col in ((0, 0), (1, 2)):
             np.add.at(g, e[:, k], energy.bond * (gg[:, col] * conormal[e[:, k], 0]
