@@ -232,34 +232,27 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
                      wall_time=time.perf_counter() - t0)
     kind = branch.end
     deadline = t0 + max_time
-    coarse = _locate(scene, parameter, kind, _near_end(branch), tolerance, deadline,
-                     max(4, max_solves - solves))
-    solves += coarse["solves"]
-    near = _finer(scene, parameter, kind, branch, coarse, max(4, max_solves - solves))
-    solves += near.solves
-    fine = _locate(scene, parameter, kind, near, tolerance, deadline,
-                   max(4, max_solves - solves))
-    solves += fine["solves"]
-    located = [coarse, fine]
-    coarse, fine = located
+    located, solves, short = _locate_levels(scene, parameter, kind, branch, tolerance,
+                                            deadline, max_solves, solves)
+    coarse, fine = located[-2:]
     evidence = dict(fine["evidence"])
     if kind == "fold":
         evidence["pressure_states"] = br.pressure_states(
             fine["branch"], FOLD_EVIDENCE_STATES,
             step=_pressure_step(branch, fine["branch"]))
-    values = [loc["value"] for loc in located]
     converged = all(loc["converged"] for loc in located)
-    if all(math.isfinite(v) for v in values):
-        value = fine["value"] + (fine["value"] - coarse["value"]) / 3.0
-        uncertainty = abs(fine["value"] - coarse["value"]) / 3.0 + fine["halfwidth"]
-    else:
-        value, uncertainty, converged = fine["value"], math.nan, False
+    value, uncertainty = _richardson(coarse, fine)
+    if not math.isfinite(uncertainty):
+        finite = [loc["value"] for loc in located if math.isfinite(loc["value"])]
+        value, converged = (finite[-1] if finite else math.nan), False
     resolutions = tuple({"edge_length": loc["edge_length"], "value": loc["value"],
                          "bracket": loc["bracket"], "solves": loc["solves"],
                          "converged": loc["converged"]} for loc in located)
     reason = (f"{kind} at {parameter} = {value:.6g} +- {uncertainty:.2g} (Richardson from "
               f"edge lengths {coarse['edge_length']:.3g} and {fine['edge_length']:.3g}: "
-              f"{coarse['value']:.6g} and {fine['value']:.6g}); {branch.reason}")
+              f"{coarse['value']:.6g} and {fine['value']:.6g}"
+              + (f"; at {located[0]['edge_length']:.3g}: {located[0]['value']:.6g}"
+                 if len(located) > 2 else "") + f"){short}; {branch.reason}")
     if kind == "fold":
         past = evidence["pressure_states"]
         ok = _fold_confirmed(past, fine["last"])
@@ -270,6 +263,63 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
     return Limit(value, uncertainty, kind, parameter, direction, "mesh", converged, reason,
                  branch=branch, last=fine["last"], resolutions=resolutions, evidence=evidence,
                  solves=solves, wall_time=time.perf_counter() - t0)
+
+
+#: Resolutions at most (each halving the edge length) at which an end is located: a third
+#: when the first two leave an uncertainty above the tolerance.
+MAX_LIMIT_LEVELS = 3
+#: Cost of a level against the one before it (4 x the triangles; measured 3 to 5 x on the
+#: detachment folds), to decide whether a finer level fits the time budget.
+LEVEL_COST = 5.0
+
+
+def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solves, solves):
+    """The end located on the branch's own meshes, then on them subdivided once, and once
+    more while the uncertainty of the last two exceeds the tolerance and the budget allows.
+    Returns (the located ends, coarsest first; the solves so far; a note when the tolerance
+    was not reached, else "")."""
+    near = _near_end(branch)
+    located = [_locate(scene, parameter, kind, near, tolerance, deadline,
+                       max(4, max_solves - solves))]
+    solves += located[0]["solves"]
+    while True:
+        started = time.perf_counter()
+        finer = _finer(scene, parameter, kind, near.branch, located[-1],
+                       max(4, max_solves - solves))
+        if finer is None:
+            why = ("no state at the finer resolution to start from (every start tried lies "
+                   "past its end there)")
+            if len(located) == 1:    # one resolution only: its discretisation error unknown
+                located.append(dict(located[0], value=math.nan, halfwidth=math.nan,
+                                    converged=False, solves=0,
+                                    edge_length=near.sizing.scaled(0.5).h))
+            return located, solves, f"; the finer level not located: {why}"
+        near = finer
+        solves += near.solves
+        located.append(_locate(scene, parameter, kind, near, tolerance, deadline,
+                               max(4, max_solves - solves)))
+        solves += located[-1]["solves"]
+        value, uncertainty = _richardson(located[-2], located[-1])
+        if not math.isfinite(uncertainty) or uncertainty <= tolerance * abs(value):
+            return located, solves, ""
+        why = None
+        if len(located) >= MAX_LIMIT_LEVELS:
+            why = f"{MAX_LIMIT_LEVELS} resolutions at most"
+        elif (time.perf_counter() + LEVEL_COST * (time.perf_counter() - started) > deadline
+              or solves >= max_solves):
+            why = "a finer resolution would overrun the budget"
+        if why is not None:
+            return located, solves, (f"; the uncertainty exceeds the tolerance "
+                                     f"({tolerance:.2g} relative): {why}")
+
+
+def _richardson(coarse, fine):
+    """The end extrapolated from two resolutions (it moves like h^2) and its uncertainty:
+    the discretisation part |end_h - end_h/2| / 3 plus the finer bracket's half-width."""
+    if not (math.isfinite(coarse["value"]) and math.isfinite(fine["value"])):
+        return fine["value"], math.nan
+    return (fine["value"] + (fine["value"] - coarse["value"]) / 3.0,
+            abs(fine["value"] - coarse["value"]) / 3.0 + fine["halfwidth"])
 
 
 def _fold_confirmed(past, last):
@@ -295,18 +345,22 @@ class _Near:
     past_state: object
     history: list
     solves: int = 0
+    branch: object = None
 
 
 def _near_end(branch):
     """The bracket of the branch's end at its own resolution."""
     return _Near(branch.sizing, branch.values[-1], branch.states[-1], branch.last_mesh,
                  branch.bracket[1], branch.failed_state,
-                 list(zip(branch.values, branch.states)))
+                 list(zip(branch.values, branch.states)), branch=branch)
 
 
 #: Tries, stepping back (or on) by the bracket's width doubled each time, to re-establish a
 #: bracket on the finer level (the end moves with the resolution by O(h^2)).
 REBRACKET_TRIES = 6
+#: Steps back along the coarse branch (from its earliest kept state, widths doubling) to
+#: find a finer start when no kept state lies far enough behind the end.
+STEP_BACK_TRIES = 3
 
 
 def _finer(scene, parameter, kind, branch, coarse, max_solves):
@@ -314,24 +368,47 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves):
     state behind the coarse end, followed to its own end. The start is the latest state of
     the coarse branch's tail, at least one coarse bracket width behind the end, whose mesh
     subdivided and converged again lies on the stable side (for a fold or a crossing: the
-    lowest eigenvalue positive). Returns the _Near of that end."""
+    lowest eigenvalue positive); when the tail holds none, the coarse branch is stepped back
+    from its earliest kept state (widths doubling) for one. Returns the _Near of that end,
+    or None when no start was found (the finer level cannot be located: never the coarse
+    state passed off as a finer one)."""
     sizing = branch.sizing.scaled(0.5)
     good, bad = coarse["bracket"]
     width = max(abs(bad - good), 0.01 * abs(good))
     toward_end = math.copysign(1.0, bad - good)
     solves, start, origin = 0, None, good
-    candidates = [(v, eq, m) for v, eq, m in reversed(branch.tail)
-                  if (good - v) * toward_end >= width]
-    for value, _, mesh in candidates[:REBRACKET_TRIES]:
+
+    def try_start(value, mesh):
         eq = solve_mesh(br.with_value(scene, parameter, value), edge_length=sizing,
                         initial=subdivide(mesh), tol=br.STATE_TOL, upkeep=0,
                         max_time=br.STATE_TIME)
+        ok = _side(scene, kind, eq) > 0 and (kind == "topological change" or _lowest(eq) > 0.0)
+        return eq if ok else None
+
+    candidates = [(v, eq, m) for v, eq, m in reversed(branch.tail)
+                  if (good - v) * toward_end >= width]
+    for value, _, mesh in candidates[:REBRACKET_TRIES]:
+        start = try_start(value, mesh)
         solves += 1
-        if _side(scene, kind, eq) > 0 and (kind == "topological change" or _lowest(eq) > 0.0):
-            start, origin = eq, value
+        if start is not None:
+            origin = value
             break
+    if start is None and branch.tail:
+        v0, eq0, mesh0 = branch.tail[0]
+        back = max(width, abs(good - v0))
+        for _ in range(STEP_BACK_TRIES):
+            value = v0 - toward_end * back
+            eq, mesh = _solve_at(scene, parameter, value, eq0, mesh0, branch.sizing)
+            solves += 1
+            if mesh is not None and eq.converged:
+                start = try_start(value, mesh)
+                solves += 1
+                if start is not None:
+                    origin = value
+                    break
+            back *= 2.0
     if start is None:
-        return _Near(sizing, good, coarse["last"], coarse["mesh"], bad, None, [], solves)
+        return None
     far = bad + toward_end * 4.0 * width
     fine = br.follow(br.with_value(scene, parameter, origin), parameter, far, start=start,
                      step=(width / abs(origin)) if br.RELATIVE[parameter] else width,
@@ -339,7 +416,7 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves):
     solves += fine.solves - 1
     past = fine.bracket[1] if fine.bracket is not None else far
     return _Near(sizing, fine.values[-1], fine.states[-1], fine.last_mesh, past,
-                 fine.failed_state, list(zip(fine.values, fine.states)), solves)
+                 fine.failed_state, list(zip(fine.values, fine.states)), solves, branch=fine)
 
 
 def _pressure_step(branch, fine_branch):

@@ -2,6 +2,7 @@
 roll-up, the mesh path against it, detachment, and bad input."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -151,3 +152,86 @@ def test_mesh_roll_up_matches_the_exact_limit(theta):
     assert lim.kind == "lost stability" and lim.method == "mesh"
     assert abs(lim.value / exact - 1) <= 5e-3, (lim.value, exact)
     assert abs(lim.value - exact) <= lim.uncertainty, (lim.value, lim.uncertainty, exact)
+
+
+def _fake_levels(monkeypatch, values, halfwidth=0.0):
+    """clam3d.limits' finer-level search replaced by a stand-in whose level k finds the end
+    at values[k] (a branch end converging like h^2): only the control of the levels runs."""
+    import clam3d.limits as lim_mod
+    calls = {"locate": 0}
+
+    class _B:
+        sizing = None
+        tail = ()
+
+    def fake_near_end(branch):
+        return lim_mod._Near(None, 0.0, None, None, 1.0, None, [], branch=_B())
+
+    def fake_finer(scene, parameter, kind, branch, coarse, max_solves):
+        return lim_mod._Near(None, 0.0, None, None, 1.0, None, [], solves=1, branch=_B())
+
+    def fake_locate(scene, parameter, kind, near, tolerance, deadline, max_solves):
+        k = calls["locate"]
+        calls["locate"] += 1
+        return {"value": values[k], "halfwidth": halfwidth, "solves": 2, "edge_length": 0.8 / 2 ** k}
+
+    monkeypatch.setattr(lim_mod, "_near_end", fake_near_end)
+    monkeypatch.setattr(lim_mod, "_finer", fake_finer)
+    monkeypatch.setattr(lim_mod, "_locate", fake_locate)
+    return lim_mod, calls
+
+
+def test_a_third_resolution_when_two_leave_the_end_uncertain(monkeypatch):
+    # ends at h = 0.8, 0.4, 0.2 of 1000 + 160 h^2: two levels give +- 25.6 (2.6 %), three +- 6.4
+    ends = [1000.0 + 160.0 * h * h for h in (0.8, 0.4, 0.2)]
+    lim_mod, calls = _fake_levels(monkeypatch, ends)
+    located, solves, note = lim_mod._locate_levels(None, "volume", "fold", None, 0.01,
+                                                   math.inf, 100, 0)
+    assert len(located) == 3 and calls["locate"] == 3 and note == ""
+    value, unc = lim_mod._richardson(located[-2], located[-1])
+    assert value == pytest.approx(1000.0, rel=1e-12) and unc == pytest.approx(6.4, rel=1e-12)
+
+
+def test_two_resolutions_suffice_within_the_tolerance(monkeypatch):
+    ends = [1000.0 + 160.0 * h * h for h in (0.8, 0.4, 0.2)]
+    lim_mod, calls = _fake_levels(monkeypatch, ends)
+    located, _, note = lim_mod._locate_levels(None, "volume", "fold", None, 0.03, math.inf,
+                                              100, 0)
+    assert len(located) == 2 and calls["locate"] == 2 and note == ""
+
+
+def test_an_end_still_uncertain_at_the_last_resolution_says_so(monkeypatch):
+    ends = [1000.0 + 1600.0 * h * h for h in (0.8, 0.4, 0.2)]   # +- 64 at three levels
+    lim_mod, _ = _fake_levels(monkeypatch, ends)
+    located, _, note = lim_mod._locate_levels(None, "volume", "fold", None, 0.01, math.inf,
+                                              100, 0)
+    assert len(located) == lim_mod.MAX_LIMIT_LEVELS
+    assert "exceeds the tolerance" in note and "resolutions at most" in note
+    # and when the budget is gone, no finer level is started
+    lim_mod, calls = _fake_levels(monkeypatch, ends)
+    located, _, note = lim_mod._locate_levels(None, "volume", "fold", None, 0.01,
+                                              time.perf_counter() - 1.0, 100, 0)
+    assert len(located) == 2 and "overrun the budget" in note
+
+
+def test_a_finer_level_without_a_start_is_not_the_coarse_one_again(monkeypatch):
+    # stop 17 found the h = 0.2 level of a fold "located" in the h = 0.4 bracket: with no start
+    # at the finer resolution the coarse mesh had been re-solved as it was. Now no start means
+    # no finer location: the uncertainty is unknown (NaN), never the bracket alone.
+    ends = [1000.0 + 160.0 * h * h for h in (0.8, 0.4, 0.2)]
+    lim_mod, calls = _fake_levels(monkeypatch, ends)
+
+    class _S:
+        h = 0.8
+
+        def scaled(self, f):
+            return type("S", (), {"h": self.h * f})()
+
+    monkeypatch.setattr(lim_mod, "_near_end", lambda branch: lim_mod._Near(
+        _S(), 0.0, None, None, 1.0, None, [], branch=object()))
+    monkeypatch.setattr(lim_mod, "_finer", lambda *a: None)
+    located, _, note = lim_mod._locate_levels(None, "volume", "fold", None, 0.01, math.inf,
+                                              100, 0)
+    assert len(located) == 2 and calls["locate"] == 1 and "not located" in note
+    value, unc = lim_mod._richardson(*located)
+    assert math.isnan(unc) and located[1]["edge_length"] == pytest.approx(0.4)
