@@ -268,8 +268,9 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
 #: Resolutions at most (each halving the edge length) at which an end is located: a third
 #: when the first two leave an uncertainty above the tolerance.
 MAX_LIMIT_LEVELS = 3
-#: Cost of a level against the one before it (4 x the triangles; measured 3 to 5 x on the
-#: detachment folds), to decide whether a finer level fits the time budget.
+#: Cost of a level against the one before it, to decide whether a finer level fits the time
+#: budget: 4 x the triangles, a little more per Newton step (theta 30, Bo 0.0044: the third
+#: level took 150 s after 79 s for the first two).
 LEVEL_COST = 5.0
 
 
