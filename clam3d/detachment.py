@@ -23,6 +23,11 @@ from .scene import Scene
 #: the sagging barrel (small angles, where the clamshell closes round the fiber).
 DETACH_START = 0.3
 DETACH_START_MAX = 1000.0
+#: Resolutions at which a fold is always located (clam3d.limits min_resolutions): three, so
+#: that the observed order is checked. Two graded levels are not yet in the h^2 regime: at
+#: theta 30 deg, Bo 0.0218 they gave 589.6 +- 4.8; the third (h = 0.2) came out 580.4, and a
+#: uniform h = 0.28 branch puts the fold at 575.8 +- 0.4.
+RESOLUTIONS = 3
 
 
 def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, start=None,
@@ -81,7 +86,7 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
     for v in _start_volumes(v0):
         lim = limit(Scene(v, theta, bond=bo, shape="clamshell"), "volume", +1,
                     tolerance=tolerance, edge_length=edge_length, max_solves=max_solves,
-                    max_time=left())
+                    max_time=left(), min_resolutions=RESOLUTIONS)
         if lim.kind != "failed" or (lim.branch is not None and lim.branch.states):
             break
         notes.append(f"no pendant clamshell to start from at V_R = {v:.4g} "
@@ -109,13 +114,14 @@ def _barrel_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes
     clamshell, from which the clamshell is followed on to its fold."""
     barrel_lim = limit(Scene(v0, theta, bond=bo, shape="barrel"), "volume", +1,
                        tolerance=tolerance, edge_length=edge_length, max_solves=max_solves,
-                       max_time=left())
+                       max_time=left(), min_resolutions=RESOLUTIONS)
     notes.append(f"barrel route: {barrel_lim.kind} at V_R = {barrel_lim.value:.6g}")
     if barrel_lim.kind != "topological change" or not math.isfinite(barrel_lim.value):
         return barrel_lim
     v = barrel_lim.value * (1.0 + 2.0 * tolerance)
     return limit(Scene(v, theta, bond=bo, shape="clamshell"), "volume", +1, tolerance=tolerance,
-                 edge_length=edge_length, max_solves=max_solves, max_time=left())
+                 edge_length=edge_length, max_solves=max_solves, max_time=left(),
+                 min_resolutions=RESOLUTIONS)
 
 
 def detachment_volume_si(fiber_radius, contact_angle, surface_tension=0.072, density=998.0,

@@ -110,7 +110,8 @@ class Limit:
 
 
 def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_length=None,
-          method="auto", to=None, step=None, max_solves=120, max_time=1800.0):
+          method="auto", to=None, step=None, max_solves=120, max_time=1800.0,
+          min_resolutions=2):
     """Where the branch of ``scene``'s shape ends as ``parameter`` moves in ``direction``.
 
     Parameters
@@ -136,6 +137,11 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_leng
         The branch's first step (clam3d.branch.follow).
     max_solves, max_time : int, float
         Budgets over everything.
+    min_resolutions : int
+        2 or 3: with 3 the end is always located at h / 4 too, so that the observed order
+        is checked (clam3d.detachment does this: graded pendant meshes at h = 0.8 and 0.4
+        are not yet in the h^2 regime). A third is added anyway when two leave the
+        uncertainty above the tolerance.
 
     Returns
     -------
@@ -155,6 +161,8 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_leng
         raise ValueError(f"tolerance must be in (0, 0.2] (relative), got {tolerance!r}")
     if method not in ("auto", "mesh"):
         raise ValueError(f"method must be 'auto' or 'mesh', got {method!r}")
+    if min_resolutions not in (2, 3):
+        raise ValueError(f"min_resolutions must be 2 or 3, got {min_resolutions!r}")
     origin = br.value_of(scene, parameter)
     bound = BOUNDS[parameter][0 if direction < 0 else 1] if to is None else float(to)
     if (bound - origin) * direction <= 0.0:
@@ -163,7 +171,7 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_leng
     if method == "auto" and _exact_applies(scene, parameter):
         return _exact_limit(scene, parameter, direction, bound, t0)
     return _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step,
-                       max_solves, max_time, t0)
+                       max_solves, max_time, t0, min_resolutions)
 
 
 def _exact_applies(scene, parameter):
@@ -206,7 +214,7 @@ def _rollup_angle(volume):
 
 
 def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step, max_solves,
-                max_time, t0):
+                max_time, t0, min_resolutions=2):
     # the branch runs on the coarsest level a solve of the scene would start from; the end
     # is located there and on that mesh subdivided once. Barrels are meshed uniformly and no
     # coarser than BARREL_EDGE_LENGTH: their sideways (m = 1) mode moves the whole drop round
@@ -233,7 +241,7 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
     kind = branch.end
     deadline = t0 + max_time
     located, solves, short = _locate_levels(scene, parameter, kind, branch, tolerance,
-                                            deadline, max_solves, solves)
+                                            deadline, max_solves, solves, min_resolutions)
     coarse, fine = located[-2:]
     evidence = dict(fine["evidence"])
     if kind == "fold":
@@ -241,7 +249,8 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
             fine["branch"], FOLD_EVIDENCE_STATES,
             step=_pressure_step(branch, fine["branch"]))
     converged = all(loc["converged"] for loc in located)
-    value, uncertainty = _richardson(coarse, fine)
+    value, uncertainty, order_note = _estimate(located)
+    short = order_note + short
     if not math.isfinite(uncertainty):
         finite = [loc["value"] for loc in located if math.isfinite(loc["value"])]
         value, converged = (finite[-1] if finite else math.nan), False
@@ -274,7 +283,8 @@ MAX_LIMIT_LEVELS = 3
 LEVEL_COST = 5.0
 
 
-def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solves, solves):
+def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solves, solves,
+                   min_resolutions=2):
     """The end located on the branch's own meshes, then on them subdivided once, and once
     more while the uncertainty of the last two exceeds the tolerance and the budget allows.
     Returns (the located ends, coarsest first; the solves so far; a note when the tolerance
@@ -300,8 +310,9 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
         located.append(_locate(scene, parameter, kind, near, tolerance, deadline,
                                max(4, max_solves - solves)))
         solves += located[-1]["solves"]
-        value, uncertainty = _richardson(located[-2], located[-1])
-        if not math.isfinite(uncertainty) or uncertainty <= tolerance * abs(value):
+        value, uncertainty, _ = _estimate(located)
+        if not math.isfinite(uncertainty) or (uncertainty <= tolerance * abs(value)
+                                              and len(located) >= min_resolutions):
             return located, solves, ""
         why = None
         if len(located) >= MAX_LIMIT_LEVELS:
@@ -312,6 +323,32 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
         if why is not None:
             return located, solves, (f"; the uncertainty exceeds the tolerance "
                                      f"({tolerance:.2g} relative): {why}")
+
+
+#: Observed orders of convergence, from three resolutions, taken as the h^2 regime (as for
+#: the energy: clam3d.accuracy).
+ASYMPTOTIC_ORDER = (1.6, 2.4)
+
+
+def _estimate(located):
+    """(value, uncertainty, note) of the end from its resolutions, coarsest first: Richardson
+    from the last two. With three the observed order is checked: outside ASYMPTOTIC_ORDER
+    the levels are not in the h^2 regime and the answer is the finest value, with the last
+    difference (plus the bracket) as its uncertainty, the bound for first-order convergence.
+    Measured: the pendant fold at theta 30 deg, Bo 0.0218 on graded meshes came out 606.8,
+    593.9, 580.4 at h = 0.8, 0.4, 0.2 (order 0), while the first two alone extrapolated to
+    589.6 +- 4.8; a uniform h = 0.28 branch (fits.maps) puts it at 575.8 +- 0.4."""
+    value, uncertainty = _richardson(located[-2], located[-1])
+    if len(located) < 3 or not math.isfinite(uncertainty):
+        return value, uncertainty, ""
+    e0, e1, e2 = (loc["value"] for loc in located[-3:])
+    d1, d2 = e1 - e0, e2 - e1
+    order = math.log2(d1 / d2) if d1 * d2 > 0.0 else math.nan
+    if ASYMPTOTIC_ORDER[0] <= order <= ASYMPTOTIC_ORDER[1]:
+        return value, uncertainty, f"; observed order {order:.2f}"
+    return (e2, abs(d2) + located[-1]["halfwidth"],
+            f"; the three resolutions are not in the h^2 regime (observed order {order:.2g}): "
+            f"the finest value, with the last difference as its uncertainty")
 
 
 def _richardson(coarse, fine):

@@ -235,3 +235,18 @@ def test_a_finer_level_without_a_start_is_not_the_coarse_one_again(monkeypatch):
     assert len(located) == 2 and calls["locate"] == 1 and "not located" in note
     value, unc = lim_mod._richardson(*located)
     assert math.isnan(unc) and located[1]["edge_length"] == pytest.approx(0.4)
+
+
+def test_three_resolutions_outside_the_h2_regime_give_the_finest_value_and_a_wider_bar():
+    import clam3d.limits as lim_mod
+    # the pendant fold at theta 30 deg, Bo 0.0218 on graded meshes (h = 0.8, 0.4, 0.2)
+    located = [{"value": v, "halfwidth": 0.07} for v in (606.798, 593.874, 580.432)]
+    value, unc, note = lim_mod._estimate(located)
+    assert value == 580.432 and unc == pytest.approx(13.442 + 0.07)
+    assert "not in the h^2 regime" in note
+    # 575.8 +- 0.4 (a uniform h = 0.28 branch) lies inside; the two-level +- 4.8 did not hold it
+    assert abs(575.8 - value) < unc
+    # in the h^2 regime the Richardson value stands, and the order is said
+    located = [{"value": 1000.0 + 160.0 * h * h, "halfwidth": 0.0} for h in (0.8, 0.4, 0.2)]
+    value, unc, note = lim_mod._estimate(located)
+    assert value == pytest.approx(1000.0) and "observed order 2.00" in note
