@@ -7,7 +7,7 @@
    angle whose roll-up volume is 100). Printed: the located value and its uncertainty, the
    exact one, the relative error, whether the uncertainty covers it, solves and time.
 2. Detachment (clam3d.detachment_volume) at theta 30 deg for each Bond number: V_R,critical
-   and its uncertainty, the two resolutions, whether pressure control confirmed the fold,
+   and its uncertainty, the resolutions, whether pressure control confirmed the fold,
    solves, time, time per solve and the share of it spent in eigenvalues; beside the force
    balance 4 pi / Bo and the seed's correlation 7.98 (cos theta)^0.442 Bo^-1.129.
 """

@@ -15,6 +15,8 @@ end and locates the end (DESIGN.md section 4):
 The end is then located again on the branch's meshes subdivided once (h / 2): the two
 resolutions give a Richardson value (the end moves like h^2) and the discretisation part of
 the uncertainty, |end_h - end_h/2| / 3; the bracket of the finer location is the other part.
+A third resolution (h / 4) is added when two leave the uncertainty above the tolerance, or
+when asked (min_resolutions=3); with three the observed order is checked (_estimate).
 At Bo = 0 a barrel's stability limit is exact (barrel.rollup_volume), no mesh. The locators
 themselves (refine_end, the square-root fit) are clam3d.locate; the detachment volume, the
 fold of the pendant branch, is clam3d.detachment.
