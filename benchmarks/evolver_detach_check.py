@@ -17,14 +17,10 @@ no equilibrium, it keeps growing. Needs evolver-nox on PATH.
 
 import argparse
 import os
-import re
-import shutil
-import subprocess
 import tempfile
-import time
 
 import clam3d
-from clam3d.evolver import write_datafile
+from clam3d.evolver import run_evolver, write_datafile
 from clam3d.mesh import Mesh
 
 WATCH = """
@@ -33,14 +29,10 @@ fd_watch := { for ( fd_k := 1 ; fd_k <= ROUNDS ; fd_k += 1 ) { g 200; hessian_se
 
 
 def run(datafile, rounds, timeout):
+    """Evolver's fd_run, then the watch rounds: one FDROP record per stage."""
     with open(datafile, "a") as fh:
         fh.write(WATCH.replace("ROUNDS", str(int(rounds))))
-    t0 = time.perf_counter()
-    proc = subprocess.run([shutil.which("evolver"), "-x", datafile],
-                          input="fd_run\nfd_watch\nq\n", capture_output=True, text=True,
-                          timeout=timeout)
-    rows = [m.group(1).split() for m in re.finditer(r"^FDROP (.*)$", proc.stdout, re.M)]
-    return rows, time.perf_counter() - t0, proc.stdout[-600:]
+    return run_evolver(datafile, timeout=timeout, commands="fd_run\nfd_watch")
 
 
 def main():
@@ -67,15 +59,14 @@ def main():
         path = os.path.join(tmp, f"{name}.fe")
         write_datafile(path, mesh.vertices, mesh.faces, mesh.on_fiber, theta, v, bond=bo,
                        gravity=scene.gravity, levels=levels, gradient_steps=50)
-        rows, wall, tail = run(path, args.rounds, args.timeout)
-        print(f"\n== Evolver, V_R {v:.1f} ({name} the fold), {wall:.0f} s")
+        rows = run(path, args.rounds, args.timeout)
+        print(f"\n== Evolver, V_R {v:.1f} ({name} the fold), {rows[-1]['wall_time']:.0f} s")
         print(f"{'stage':>10} {'facets':>7} {'energy':>14} {'volume':>10} {'sag':>9}")
         for r in rows:
-            stage = f"level {r[0]}" if int(r[0]) < 100 else f"round {int(r[0]) - 100}"
-            print(f"{stage:>10} {r[1]:>7} {float(r[2]):14.6f} {float(r[4]):10.3f} "
-                  f"{float(r[5]):9.4f}")
-        if not rows:
-            print(tail)
+            lev = r["level"]
+            stage = f"level {lev}" if lev < 100 else f"round {lev - 100}"
+            print(f"{stage:>10} {r['facets']:>7} {r['energy']:14.6f} {r['volume']:10.3f} "
+                  f"{r['thickness']:9.4f}")
 
 
 if __name__ == "__main__":

@@ -175,8 +175,11 @@ def evolver_available(executable=EVOLVER):
     return shutil.which(executable) is not None
 
 
-def run_evolver(path, timeout=900.0, executable=EVOLVER):
+def run_evolver(path, timeout=900.0, executable=EVOLVER, commands="fd_run"):
     """Evolve a datafile written by :func:`to_evolver`; one record per refinement level.
+
+    ``commands`` are typed at Evolver's prompt (one per line; default the datafile's
+    ``fd_run``); every ``FDROP`` line they print becomes a record.
 
     Returns
     -------
@@ -195,8 +198,8 @@ def run_evolver(path, timeout=900.0, executable=EVOLVER):
     if exe is None:
         raise FileNotFoundError(f"{executable} not found on PATH (Debian package evolver-nox)")
     t0 = time.perf_counter()
-    proc = subprocess.run([exe, "-x", str(path)], input="fd_run\nq\n", capture_output=True,
-                          text=True, timeout=timeout)
+    proc = subprocess.run([exe, "-x", str(path)], input=f"{commands}\nq\n",
+                          capture_output=True, text=True, timeout=timeout)
     wall = time.perf_counter() - t0
     rows = []
     for match in re.finditer(r"^FDROP (.*)$", proc.stdout, re.M):

@@ -244,26 +244,20 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
     deadline = t0 + max_time
     located, solves, short = _locate_levels(scene, parameter, kind, branch, tolerance,
                                             deadline, max_solves, solves, min_resolutions)
-    coarse, fine = located[-2:]
+    fine = located[-1]
     evidence = dict(fine["evidence"])
     if kind == "fold":
         evidence["pressure_states"] = br.pressure_states(
             fine["branch"], FOLD_EVIDENCE_STATES,
             step=_pressure_step(branch, fine["branch"]))
-    converged = all(loc["converged"] for loc in located)
-    value, uncertainty, order_note = _estimate(located)
-    short = order_note + short
-    if not math.isfinite(uncertainty):
-        finite = [loc["value"] for loc in located if math.isfinite(loc["value"])]
-        value, converged = (finite[-1] if finite else math.nan), False
+    value, uncertainty, how = _estimate(located)
+    converged = math.isfinite(uncertainty) and all(loc["converged"] for loc in located)
     resolutions = tuple({"edge_length": loc["edge_length"], "value": loc["value"],
                          "bracket": loc["bracket"], "solves": loc["solves"],
                          "converged": loc["converged"]} for loc in located)
-    reason = (f"{kind} at {parameter} = {value:.6g} +- {uncertainty:.2g} (Richardson from "
-              f"edge lengths {coarse['edge_length']:.3g} and {fine['edge_length']:.3g}: "
-              f"{coarse['value']:.6g} and {fine['value']:.6g}"
-              + (f"; at {located[0]['edge_length']:.3g}: {located[0]['value']:.6g}"
-                 if len(located) > 2 else "") + f"){short}; {branch.reason}")
+    at = ", ".join(f"{loc['value']:.6g} at h = {loc['edge_length']:.3g}" for loc in located)
+    reason = (f"{kind} at {parameter} = {value:.6g} +- {uncertainty:.2g} ({how}; {at})"
+              f"{short}; {branch.reason}")
     if kind == "fold":
         past = evidence["pressure_states"]
         ok = _fold_confirmed(past, fine["last"])
@@ -316,15 +310,15 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
         if not math.isfinite(uncertainty) or (uncertainty <= tolerance * abs(value)
                                               and len(located) >= min_resolutions):
             return located, solves, ""
-        why = None
         if len(located) >= MAX_LIMIT_LEVELS:
             why = f"{MAX_LIMIT_LEVELS} resolutions at most"
         elif (time.perf_counter() + LEVEL_COST * (time.perf_counter() - started) > deadline
               or solves >= max_solves):
             why = "a finer resolution would overrun the budget"
-        if why is not None:
-            return located, solves, (f"; the uncertainty exceeds the tolerance "
-                                     f"({tolerance:.2g} relative): {why}")
+        else:
+            continue
+        return located, solves, (f"; the uncertainty exceeds the tolerance "
+                                 f"({tolerance:.2g} relative): {why}")
 
 
 #: Observed orders of convergence, from three resolutions, taken as the h^2 regime (as for
@@ -333,31 +327,33 @@ ASYMPTOTIC_ORDER = (1.6, 2.4)
 
 
 def _estimate(located):
-    """(value, uncertainty, note) of the end from its resolutions, coarsest first: Richardson
+    """(value, uncertainty, how) of the end from its resolutions, coarsest first: Richardson
     from the last two. With three the observed order is checked: outside ASYMPTOTIC_ORDER
     the levels are not in the h^2 regime and the answer is the finest value, with the last
     difference (plus the bracket) as its uncertainty, the bound for first-order convergence.
+    Where a level was not located the uncertainty is NaN and the value the finest located.
     Measured: the pendant fold at theta 30 deg, Bo 0.0218 on graded meshes came out 606.8,
     593.9, 580.4 at h = 0.8, 0.4, 0.2 (order 0), while the first two alone extrapolated to
     589.6 +- 4.8; a uniform h = 0.28 branch (fits.maps) puts it at 575.8 +- 0.4."""
+    values = [loc["value"] for loc in located]
+    if not all(math.isfinite(v) for v in values[-2:]):
+        finite = [v for v in values if math.isfinite(v)]
+        return (finite[-1] if finite else math.nan), math.nan, "a finer level not located"
     value, uncertainty = _richardson(located[-2], located[-1])
-    if len(located) < 3 or not math.isfinite(uncertainty):
-        return value, uncertainty, ""
-    e0, e1, e2 = (loc["value"] for loc in located[-3:])
-    d1, d2 = e1 - e0, e2 - e1
+    if len(located) < 3:
+        return value, uncertainty, "Richardson from the last two"
+    d1, d2 = values[-2] - values[-3], values[-1] - values[-2]
     order = math.log2(d1 / d2) if d1 * d2 > 0.0 else math.nan
     if ASYMPTOTIC_ORDER[0] <= order <= ASYMPTOTIC_ORDER[1]:
-        return value, uncertainty, f"; observed order {order:.2f}"
-    return (e2, abs(d2) + located[-1]["halfwidth"],
-            f"; the three resolutions are not in the h^2 regime (observed order {order:.2g}): "
-            f"the finest value, with the last difference as its uncertainty")
+        return value, uncertainty, f"Richardson from the last two, observed order {order:.2f}"
+    return (values[-1], abs(d2) + located[-1]["halfwidth"],
+            f"the resolutions are not in the h^2 regime (observed order {order:.2g}): the "
+            f"finest value, with the last difference as its uncertainty")
 
 
 def _richardson(coarse, fine):
     """The end extrapolated from two resolutions (it moves like h^2) and its uncertainty:
     the discretisation part |end_h - end_h/2| / 3 plus the finer bracket's half-width."""
-    if not (math.isfinite(coarse["value"]) and math.isfinite(fine["value"])):
-        return fine["value"], math.nan
     return (fine["value"] + (fine["value"] - coarse["value"]) / 3.0,
             abs(fine["value"] - coarse["value"]) / 3.0 + fine["halfwidth"])
 

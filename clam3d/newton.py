@@ -238,13 +238,13 @@ def gravity_closure(mesh, gravity, order=2):
     x = mesh.vertices[:, 0]
     phi = mesh.phi
     # One row per (edge, Gauss node): the quadrature is a sum over rows, not a Python loop.
-    q = len(_GAP_NODES)
-    rows = k * q
+    nodes = len(_GAP_NODES)
+    rows = k * nodes
     zero_g = np.zeros((rows, 4)) if order >= 1 else None
     zero_h = np.zeros((rows, 4, 4)) if order >= 2 else None
 
     def var(value, slot):
-        value = np.repeat(value, q)
+        value = np.repeat(value, nodes)
         if zero_g is None:
             return _Dual(value, None, None)
         g = zero_g.copy()
@@ -273,11 +273,11 @@ def gravity_closure(mesh, gravity, order=2):
     moment = gc * alpha + 0.5 * (gc * beta + gd * alpha) + (1.0 / 3.0) * (gd * beta)
     flux = (-0.5 * gx) * (xs * xs) * (alpha + 0.5 * beta) - xs * moment
     w = -_GAP_WEIGHTS
-    total = _Dual(flux.v.reshape(k, q) @ w,
-                  None if flux.g is None else np.einsum("kqa,q->ka", flux.g.reshape(k, q, 4), w),
-                  None if flux.h is None
-                  else np.einsum("kqab,q->kab", flux.h.reshape(k, q, 4, 4), w))
-    return float(np.sum(total.v)), total.g, total.h
+    grad = (None if flux.g is None
+            else np.einsum("kqa,q->ka", flux.g.reshape(k, nodes, 4), w))
+    hess = (None if flux.h is None
+            else np.einsum("kqab,q->kab", flux.h.reshape(k, nodes, 4, 4), w))
+    return float(np.sum(flux.v.reshape(k, nodes) @ w)), grad, hess
 
 
 def closed_terms(mesh, energy):
