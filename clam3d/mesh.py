@@ -280,6 +280,11 @@ def revolve(x, r, edge_length):
 # Mesh upkeep. Edge-length band relative to the target h: split above, collapse below.
 SPLIT_ABOVE = 1.6
 COLLAPSE_BELOW = 0.5
+#: Passes of split_long_edges per upkeep round (each splits disjoint faces only): enough to
+#: bring an edge stretched 4x back into the band in one round. One pass was not: on a pendant
+#: branch grown from V_R 173 to 608 (theta 30 deg, Bo 0.0218) the bottom of the drop kept
+#: edges 4.4x their target, and the fold moved with every subdivision (612.7, 598.1, 582.1).
+SPLIT_PASSES = 4
 # A face on a contact edge whose free vertex lies this close to the fiber (height above it,
 # in edge lengths of the contact edge) is a sliver left behind by a moving contact line.
 SLIVER_HEIGHT = 0.1
@@ -614,7 +619,11 @@ def upkeep(mesh, edge_length):
         [COLLAPSE_BELOW h, SPLIT_ABOVE h] of the target at their midpoint.
     """
     mesh = absorb_slivers(mesh)
-    mesh = split_long_edges(mesh, edge_length)
+    for _ in range(SPLIT_PASSES):
+        split = split_long_edges(mesh, edge_length)
+        if split is mesh:
+            break
+        mesh = split
     mesh = collapse_short_edges(mesh, edge_length)
     mesh = flip_edges(mesh)
     mesh = smooth(mesh)

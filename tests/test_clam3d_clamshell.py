@@ -104,8 +104,11 @@ def test_symmetry_modes_are_identified_and_fall_to_zero_with_h():
     for name in ("translation x", "rotation x"):
         # second order: ~4x per halving; 3 fails at first order (2x) or if they stall
         assert coarse.symmetry_modes[name] > 3.0 * fine.symmetry_modes[name]
-    # the physical spectrum converges meanwhile like h^2 (0.3759, 0.3708, 0.3697)
-    assert fine.eigenvalues[0] == pytest.approx(coarse.eigenvalues[0], rel=2e-2)
+    # the physical spectrum converges meanwhile like h^2 (0.3811, 0.3724 at h = 0.25, 0.125,
+    # towards ~0.3697: errors 3 % and 0.7 %, ratio 4.2), so the two levels differ by 3/4 of
+    # the coarse level's error; 3 % allows that, and the eigenvalue must fall as h does
+    assert fine.eigenvalues[0] == pytest.approx(coarse.eigenvalues[0], rel=3e-2)
+    assert fine.eigenvalues[0] < coarse.eigenvalues[0]
 
 
 def test_removing_the_symmetries_takes_out_exactly_their_eigenvalues(barrel_100_20, monkeypatch):
