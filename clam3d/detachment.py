@@ -24,9 +24,9 @@ from .scene import Scene
 DETACH_START = 0.3
 DETACH_START_MAX = 1000.0
 #: Resolutions at which a fold is always located (clam3d.limits min_resolutions): three, so
-#: that the observed order is checked. Two graded levels are not yet in the h^2 regime: at
-#: theta 30 deg, Bo 0.0218 they gave 589.6 +- 4.8; the third (h = 0.2) came out 580.4, and a
-#: uniform h = 0.28 branch puts the fold at 575.8 +- 0.4.
+#: that the observed order is checked. At theta 30 deg, Bo 0.0218 the levels h = 0.8, 0.4,
+#: 0.2 put the fold at 591.4, 578.4, 576.35 (order 2.6): two alone would have extrapolated
+#: to 574.1, the third gives 576.35 +- 2.1, beside a uniform h = 0.28 branch's 575.8 +- 0.4.
 RESOLUTIONS = 3
 
 

@@ -17,6 +17,7 @@ steps) at the starting resolution and after each of ``levels`` refinements, prin
 ``FDROP`` line per level that :func:`run_evolver` parses.
 """
 
+import math
 import re
 import shutil
 import subprocess
@@ -204,10 +205,18 @@ def run_evolver(path, timeout=900.0, executable=EVOLVER, commands="fd_run"):
     rows = []
     for match in re.finditer(r"^FDROP (.*)$", proc.stdout, re.M):
         f = match.group(1).split()
-        rows.append({"level": int(f[0]), "facets": int(f[1]), "energy": float(f[2]),
-                     "pressure": float(f[3]), "volume": float(f[4]), "thickness": float(f[5]),
-                     "length": float(f[6])})
+        rows.append({"level": int(f[0]), "facets": int(f[1]), "energy": _number(f[2]),
+                     "pressure": _number(f[3]), "volume": _number(f[4]),
+                     "thickness": _number(f[5]), "length": _number(f[6])})
     if not rows:
         raise RuntimeError(f"Evolver printed no result:\n{proc.stdout[-2000:]}{proc.stderr[-500:]}")
     rows[-1]["wall_time"] = wall
     return rows
+
+
+def _number(text):
+    """A number Evolver printed; its "(NaN)" and "(inf)" (a run that diverged) become nan, inf."""
+    word = text.strip("()").lower()
+    if word in ("nan", "-nan"):
+        return math.nan
+    return float(word)

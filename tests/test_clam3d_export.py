@@ -1,5 +1,7 @@
 """Exported surfaces load back; the Evolver datafile evolves to the exact barrel."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -141,3 +143,15 @@ def test_validation_clamshell_against_evolver_live(tmp_path):
     assert abs(ours / se - 1) <= 2e-3
     assert abs(b.thickness / rows[-1]["thickness"] - 1) <= 1e-2
     assert abs(b.length / rows[-1]["length"] - 1) <= 1e-2
+
+
+def test_evolver_numbers_of_a_diverged_run_parse_as_nan_and_inf():
+    # Evolver prints "(NaN)" once a run has diverged (a drop past its fold): the record keeps
+    # it as nan instead of the parse failing and the run's earlier records being lost
+    from clam3d.evolver import _number
+
+    assert math.isnan(_number("(NaN)"))
+    assert _number("(-inf)") == -math.inf
+    assert _number("-1.25e141") == -1.25e141
+    with pytest.raises(ValueError):
+        _number("energy")
