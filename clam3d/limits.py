@@ -317,6 +317,9 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
             why = "a finer resolution would overrun the budget"
         else:
             continue
+        if uncertainty <= tolerance * abs(value):   # within it, but short of min_resolutions
+            return located, solves, (f"; {len(located)} resolutions, not the {min_resolutions} "
+                                     f"asked for (the observed order unchecked): {why}")
         return located, solves, (f"; the uncertainty exceeds the tolerance "
                                  f"({tolerance:.2g} relative): {why}")
 

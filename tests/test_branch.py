@@ -214,6 +214,19 @@ def test_an_end_still_uncertain_at_the_last_resolution_says_so(monkeypatch):
     assert len(located) == 2 and "overrun the budget" in note
 
 
+def test_an_end_within_the_tolerance_but_short_of_the_asked_resolutions_says_that(monkeypatch):
+    # two levels within 1 % (1010.24, 1002.56: +- 2.56 of 1000) with three asked for and no
+    # budget for the third: the note must not claim the tolerance was missed (it said so at
+    # (20 deg, Bo 0.001), +- 105 of 21490)
+    ends = [1000.0 + 16.0 * h * h for h in (0.8, 0.4, 0.2)]
+    lim_mod, _ = _fake_levels(monkeypatch, ends)
+    located, _, note = lim_mod._locate_levels(None, "volume", "fold", None, 0.01,
+                                              time.perf_counter() - 1.0, 100, 0,
+                                              min_resolutions=3)
+    assert len(located) == 2 and "not the 3 asked for" in note
+    assert "exceeds the tolerance" not in note and "overrun the budget" in note
+
+
 def test_a_finer_level_without_a_start_is_not_the_coarse_one_again(monkeypatch):
     # stop 17 found the h = 0.2 level of a fold "located" in the h = 0.4 bracket: with no start
     # at the finer resolution the coarse mesh had been re-solved as it was. Now no start means
@@ -239,7 +252,8 @@ def test_a_finer_level_without_a_start_is_not_the_coarse_one_again(monkeypatch):
 
 def test_three_resolutions_outside_the_h2_regime_give_the_finest_value_and_a_wider_bar():
     import clam3d.limits as lim_mod
-    # the pendant fold at theta 30 deg, Bo 0.0218 on graded meshes (h = 0.8, 0.4, 0.2)
+    # the pendant fold at theta 30 deg, Bo 0.0218 at h = 0.8, 0.4, 0.2 before the upkeep fix
+    # (clam3d.mesh.SPLIT_PASSES), when stretched edges kept the levels out of the h^2 regime
     located = [{"value": v, "halfwidth": 0.07} for v in (606.798, 593.874, 580.432)]
     value, unc, note = lim_mod._estimate(located)
     assert value == 580.432 and unc == pytest.approx(13.442 + 0.07)
