@@ -9,8 +9,8 @@ Both datafiles start from the drop on the verge that clam3d.detachment_volume re
 (``Limit.last``, converged just below the fold at its finest resolution, taken as it is;
 or, when the located states keep no mesh, the working branch's last mesh, which Evolver
 refines once) and differ only in the fixed volume. Evolver relaxes it as its fd_run does
-(at Bo 0.0218, theta 30 deg clam3d's fold at h = 0.4 lies 0.7 % above the extrapolated
-one, inside the 2 % margin), then runs ``rounds`` rounds of
+(at Bo 0.0218, theta 30 deg clam3d's fold at h = 0.4 lies 0.4 % above the one it reports,
+inside the 2 % margin), then runs ``rounds`` rounds of
 200 gradient steps and a Hessian seek, printing energy and the sag (the lowest point's depth
 below the fiber's surface) after each. Below the fold the sag settles; above it, if there is
 no equilibrium, it keeps growing. Needs evolver-nox on PATH.

@@ -335,9 +335,11 @@ def _estimate(located):
     the levels are not in the h^2 regime and the answer is the finest value, with the last
     difference (plus the bracket) as its uncertainty, the bound for first-order convergence.
     Where a level was not located the uncertainty is NaN and the value the finest located.
-    Measured: the pendant fold at theta 30 deg, Bo 0.0218 on graded meshes came out 606.8,
-    593.9, 580.4 at h = 0.8, 0.4, 0.2 (order 0), while the first two alone extrapolated to
-    589.6 +- 4.8; a uniform h = 0.28 branch (fits.maps) puts it at 575.8 +- 0.4."""
+    Measured: the pendant fold at theta 30 deg, Bo 0.0218 came out 606.8, 593.9, 580.4 at
+    h = 0.8, 0.4, 0.2 (order 0) while stretched edges survived the mesh upkeep, and the first
+    two alone extrapolated to 589.6 +- 4.8; with the upkeep fixed (clam3d.mesh.SPLIT_PASSES)
+    591.4, 578.4, 576.35 (order 2.6, so 576.35 +- 2.1), beside a uniform h = 0.28 branch's
+    575.8 +- 0.4 (fits.maps)."""
     values = [loc["value"] for loc in located]
     if not all(math.isfinite(v) for v in values[-2:]):
         finite = [v for v in values if math.isfinite(v)]
