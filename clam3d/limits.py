@@ -247,9 +247,7 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
     fine = located[-1]
     evidence = dict(fine["evidence"])
     if kind == "fold":
-        evidence["pressure_states"] = br.pressure_states(
-            fine["branch"], FOLD_EVIDENCE_STATES,
-            step=_pressure_step(branch, fine["branch"]))
+        evidence["pressure_states"] = _fold_evidence(fine, _pressure_step(branch, fine["branch"]))
     value, uncertainty, how = _estimate(located)
     converged = math.isfinite(uncertainty) and all(loc["converged"] for loc in located)
     resolutions = tuple({"edge_length": loc["edge_length"], "value": loc["value"],
@@ -361,6 +359,23 @@ def _richardson(coarse, fine):
     the discretisation part |end_h - end_h/2| / 3 plus the finer bracket's half-width."""
     return (fine["value"] + (fine["value"] - coarse["value"]) / 3.0,
             abs(fine["value"] - coarse["value"]) / 3.0 + fine["halfwidth"])
+
+
+#: Factor on the pressure step for a second try round a fold when no state of the first
+#: converged on the unstable side: at theta 30 deg, Bo 0.0044 none of three converged at the
+#: finest level's last step (2.6e-4), while at a quarter of it all three did (volumes 3648.7,
+#: 3640.1, 3627.9 below the last state's 3691.4, lowest eigenvalues -1.1e-3 to -1.6e-3).
+PRESSURE_RETRY = 0.25
+
+
+def _fold_evidence(fine, step):
+    """States round a fold under pressure control from the finest level's branch: at
+    ``step``, and once more at PRESSURE_RETRY x step when those do not confirm the fold."""
+    past = br.pressure_states(fine["branch"], FOLD_EVIDENCE_STATES, step=step)
+    if step and not _fold_confirmed(past, fine["last"]):
+        past = br.pressure_states(fine["branch"], FOLD_EVIDENCE_STATES,
+                                  step=PRESSURE_RETRY * step)
+    return past
 
 
 def _fold_confirmed(past, last):

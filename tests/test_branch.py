@@ -264,3 +264,27 @@ def test_three_resolutions_outside_the_h2_regime_give_the_finest_value_and_a_wid
     located = [{"value": 1000.0 + 160.0 * h * h, "halfwidth": 0.0} for h in (0.8, 0.4, 0.2)]
     value, unc, note = lim_mod._estimate(located)
     assert value == pytest.approx(1000.0) and "observed order 2.00" in note
+
+
+def test_a_fold_not_confirmed_at_the_first_pressure_step_is_tried_at_a_smaller_one(monkeypatch):
+    # theta 30 deg, Bo 0.0044: no pressure-controlled state converged at the finest level's
+    # last step; at a quarter of it three did, on the unstable side. A stand-in branch whose
+    # states converge only for steps up to 1e-4 in size.
+    import clam3d.limits as lim_mod
+    steps = []
+
+    def fake_states(branch, count, step=None):
+        steps.append(step)
+        ok = abs(step) <= 1e-4
+        return [{"pressure": 0.1 + k * step, "volume": 90.0 - k, "energy": 0.0,
+                 "converged": ok, "lowest": -1e-3 if ok else math.nan} for k in range(count)]
+
+    monkeypatch.setattr(lim_mod.br, "pressure_states", fake_states)
+    fine = {"branch": object(), "last": type("Eq", (), {"volume": 100.0})()}
+    past = lim_mod._fold_evidence(fine, -2.6e-4)
+    assert steps == [-2.6e-4, pytest.approx(-6.5e-5)]
+    assert lim_mod._fold_confirmed(past, fine["last"])
+    # confirmed at once: no second try
+    steps.clear()
+    lim_mod._fold_evidence(fine, -5e-5)
+    assert steps == [-5e-5]
