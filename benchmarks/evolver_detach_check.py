@@ -3,7 +3,7 @@ fold clam3d located, and what does it do 2 % above?
 
     python benchmarks/evolver_detach_check.py [--contact-angle 30] [--bond 0.0218]
                                               [--margin 0.02] [--rounds 12]
-                                              [--sides below,above]
+                                              [--sides below above]
 
 Both datafiles start from the drop on the verge that clam3d.detachment_volume returns
 (``Limit.last``, converged just below the fold at its finest resolution, taken as it is;
@@ -43,7 +43,8 @@ def main():
     ap.add_argument("--margin", type=float, default=0.02)
     ap.add_argument("--rounds", type=int, default=12)
     ap.add_argument("--timeout", type=float, default=3000.0)
-    ap.add_argument("--sides", default="below,above", help="which runs: below, above or both")
+    ap.add_argument("--sides", nargs="+", choices=("below", "above"),
+                    default=["below", "above"], help="which runs (default both)")
     args = ap.parse_args()
     theta, bo = args.contact_angle, args.bond
     lim = clam3d.detachment_volume(theta, bo)
@@ -58,7 +59,7 @@ def main():
     scene = lim.branch.scene
     tmp = tempfile.mkdtemp()
     sides = (("below", below), ("above", (1.0 + args.margin) * vc))
-    for name, v in (s for s in sides if s[0] in args.sides.split(",")):
+    for name, v in (s for s in sides if s[0] in args.sides):
         path = os.path.join(tmp, f"{name}.fe")
         write_datafile(path, mesh.vertices, mesh.faces, mesh.on_fiber, theta, v, bond=bo,
                        gravity=scene.gravity, levels=levels, gradient_steps=50)

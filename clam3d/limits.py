@@ -32,12 +32,14 @@ import barrel
 
 from . import branch as br
 from . import levels as lv
+from .accuracy import ASYMPTOTIC_ORDER
 from .locate import DEFAULT_TOLERANCE, MAX_LOCATE, fold_from_eigenvalues, refine_end
+from .mesh import Mesh, subdivide
+from .meshsolve import solve_mesh
+
 #: Coarsest working edge length of a barrel's branch [r]: 12.6 edges round the fiber, enough
 #: for the sideways (m = 1) mode whose eigenvalue ends the branch at roll-up (see _mesh_limit).
 BARREL_EDGE_LENGTH = 0.5
-from .mesh import Mesh, subdivide
-from .meshsolve import solve_mesh
 
 KINDS = ("lost stability", "fold", "topological change", "none", "failed")
 #: Bounds of the parameters a branch is followed to when no end comes first.
@@ -247,7 +249,8 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
     fine = located[-1]
     evidence = dict(fine["evidence"])
     if kind == "fold":
-        evidence["pressure_states"] = _fold_evidence(fine, _pressure_step(branch, fine["branch"]))
+        evidence["pressure_states"], evidence["fold_confirmed"] = _fold_evidence(
+            fine, _pressure_step(branch, fine["branch"]))
     value, uncertainty, how = _estimate(located)
     converged = math.isfinite(uncertainty) and all(loc["converged"] for loc in located)
     resolutions = tuple({"edge_length": loc["edge_length"], "value": loc["value"],
@@ -257,11 +260,8 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
     reason = (f"{kind} at {parameter} = {value:.6g} +- {uncertainty:.2g} ({how}; {at})"
               f"{short}; {branch.reason}")
     if kind == "fold":
-        past = evidence["pressure_states"]
-        ok = _fold_confirmed(past, fine["last"])
-        evidence["fold_confirmed"] = ok
         reason += ("; round the fold under pressure control the volume falls again and the "
-                   "states carry one more negative eigenvalue" if ok else
+                   "states carry one more negative eigenvalue" if evidence["fold_confirmed"] else
                    "; NOT confirmed under pressure control")
     return Limit(value, uncertainty, kind, parameter, direction, "mesh", converged, reason,
                  branch=branch, last=fine["last"], resolutions=resolutions, evidence=evidence,
@@ -305,8 +305,8 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
                                max(4, max_solves - solves)))
         solves += located[-1]["solves"]
         value, uncertainty, _ = _estimate(located)
-        if not math.isfinite(uncertainty) or (uncertainty <= tolerance * abs(value)
-                                              and len(located) >= min_resolutions):
+        within = uncertainty <= tolerance * abs(value)
+        if not math.isfinite(uncertainty) or (within and len(located) >= min_resolutions):
             return located, solves, ""
         if len(located) >= MAX_LIMIT_LEVELS:
             why = f"{MAX_LIMIT_LEVELS} resolutions at most"
@@ -315,22 +315,17 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
             why = "a finer resolution would overrun the budget"
         else:
             continue
-        if uncertainty <= tolerance * abs(value):   # within it, but short of min_resolutions
+        if within:   # the tolerance is met, but short of min_resolutions
             return located, solves, (f"; {len(located)} resolutions, not the {min_resolutions} "
                                      f"asked for (the observed order unchecked): {why}")
         return located, solves, (f"; the uncertainty exceeds the tolerance "
                                  f"({tolerance:.2g} relative): {why}")
 
 
-#: Observed orders of convergence, from three resolutions, taken as the h^2 regime (as for
-#: the energy: clam3d.accuracy).
-ASYMPTOTIC_ORDER = (1.6, 2.4)
-
-
 def _estimate(located):
     """(value, uncertainty, how) of the end from its resolutions, coarsest first: Richardson
     from the last two. With three the observed order is checked: outside ASYMPTOTIC_ORDER
-    the levels are not in the h^2 regime and the answer is the finest value, with the last
+    (clam3d.accuracy's, as for the energy) the levels are not in the h^2 regime and the answer is the finest value, with the last
     difference (plus the bracket) as its uncertainty, the bound for first-order convergence.
     Where a level was not located the uncertainty is NaN and the value the finest located.
     Measured: the pendant fold at theta 30 deg, Bo 0.0218 came out 606.8, 593.9, 580.4 at
@@ -369,13 +364,16 @@ PRESSURE_RETRY = 0.25
 
 
 def _fold_evidence(fine, step):
-    """States round a fold under pressure control from the finest level's branch: at
-    ``step``, and once more at PRESSURE_RETRY x step when those do not confirm the fold."""
+    """(states, confirmed): states round a fold under pressure control from the finest
+    level's branch at ``step``, and once more at PRESSURE_RETRY x step when those do not
+    confirm the fold; whether they confirm it (_fold_confirmed)."""
     past = br.pressure_states(fine["branch"], FOLD_EVIDENCE_STATES, step=step)
-    if step and not _fold_confirmed(past, fine["last"]):
+    ok = _fold_confirmed(past, fine["last"])
+    if step and not ok:
         past = br.pressure_states(fine["branch"], FOLD_EVIDENCE_STATES,
                                   step=PRESSURE_RETRY * step)
-    return past
+        ok = _fold_confirmed(past, fine["last"])
+    return past, ok
 
 
 def _fold_confirmed(past, last):

@@ -281,9 +281,9 @@ def test_a_fold_not_confirmed_at_the_first_pressure_step_is_tried_at_a_smaller_o
 
     monkeypatch.setattr(lim_mod.br, "pressure_states", fake_states)
     fine = {"branch": object(), "last": type("Eq", (), {"volume": 100.0})()}
-    past = lim_mod._fold_evidence(fine, -2.6e-4)
+    past, confirmed = lim_mod._fold_evidence(fine, -2.6e-4)
     assert steps == [-2.6e-4, pytest.approx(-6.5e-5)]
-    assert lim_mod._fold_confirmed(past, fine["last"])
+    assert lim_mod._fold_confirmed(past, fine["last"]) and confirmed
     # confirmed at once: no second try
     steps.clear()
     lim_mod._fold_evidence(fine, -5e-5)
