@@ -140,9 +140,37 @@ def run_point(function, point):
     return row
 
 
-def _ignore_sigint():
-    # the sweeping process alone answers Ctrl-C (a terminal sends it to the whole group)
+#: How often a local worker checks that the sweeping process is still there [s].
+OWNER_POLL = 1.0
+
+
+def _worker_init(owner):
+    """Set up a local worker: the sweeping process alone answers Ctrl-C (a terminal sends it
+    to the whole group), and the worker ends itself when that process is gone (killed, even
+    by SIGKILL), instead of computing a point nobody will store."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_owner, args=(owner,), daemon=True,
+                     name="fiberdrop-owner-watch").start()
+
+
+def _owner_gone(owner):
+    try:
+        os.kill(owner, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    try:  # Linux: a killed owner not yet reaped is a zombie, and still answers os.kill
+        with open(f"/proc/{owner}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def _watch_owner(owner):
+    while not _owner_gone(owner):
+        time.sleep(OWNER_POLL)
+    os._exit(1)
 
 
 class _Local:
@@ -232,7 +260,7 @@ def _executor(executor, workers, todo):
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     pool = concurrent.futures.ProcessPoolExecutor(
         max_workers=workers, mp_context=multiprocessing.get_context(method),
-        initializer=_ignore_sigint)
+        initializer=_worker_init, initargs=(os.getpid(),))
     return _Local(pool, True, workers)
 
 

@@ -203,6 +203,45 @@ def test_sigkill_mid_sweep_then_resume_local_processes(tmp_path):
     kill_and_resume(str(tmp_path / "runs.sqlite"), ["--workers", "2"])
 
 
+def group_pids(pgid):
+    """The pids of the live (not zombie) processes in a process group (Linux /proc)."""
+    out = []
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z" and int(fields[2]) == pgid:
+            out.append(int(name))
+    return out
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_workers_end_when_the_sweep_is_killed(tmp_path):
+    # points of 30 s: a worker left running would still be computing after the check
+    store = str(tmp_path / "runs.sqlite")
+    proc = cli("sweep", "sleep", "--index", "0:3:1", "--seconds", "30", "--no-progress",
+               "--store", store, "--workers", "2")
+    try:
+        deadline = time.monotonic() + 60
+        while len(group_pids(proc.pid)) < 3 and time.monotonic() < deadline:
+            time.sleep(0.1)  # the sweep and its two workers (and the fork server) started
+        workers = [p for p in group_pids(proc.pid) if p != proc.pid]
+        assert len(workers) >= 2, workers
+        time.sleep(1.0)  # the workers are inside their first point
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 15
+        while group_pids(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert group_pids(proc.pid) == []  # every worker ended itself, well before 30 s
+    finally:
+        end_group(proc)
+
+
 @pytest.fixture(scope="module")
 def cluster():
     distributed = pytest.importorskip("distributed")
