@@ -67,6 +67,12 @@ STATE_TOL = 1e-8
 UPKEEP_EVERY = 4
 #: |component| of the (unit) gravity direction along the fiber below which it counts as zero.
 AXIS_TOL = 1e-9
+#: A start under gravity that does not converge directly is reached by continuation in Bo
+#: from this fraction of its Bond number (start_state). Measured: a barrel at V_R 13,
+#: theta 15 deg, Bo 0.0218 sags until its upper film is 0.15 thick; started from the
+#: weightless barrel it stalls at every level (residual 16 to 248), while the Bo branch from
+#: 0.05 Bo reaches it in 8 to 10 states (4 to 15 s).
+BOND_START = 0.05
 
 
 @dataclass(frozen=True)
@@ -334,9 +340,8 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
     if not first > 0.0:
         raise ValueError(f"step must be > 0, got {step}")
     if start is None:
-        start = (solve_mesh(scene, edge_length=edge_length, max_time=STATE_TIME)
-                 if edge_length is not None else
-                 solve_mesh(scene, accuracy=accuracy, max_time=STATE_TIME))
+        start = start_state(scene, edge_length=edge_length, accuracy=accuracy,
+                            max_time=max_time)
     if not start.converged or start.morphology != scene.shape:
         return Branch(scene, parameter, (), (), "failed",
                       f"the start did not converge as a {scene.shape}: {start.reason}",
@@ -355,6 +360,36 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
                   bracket, sizing=walk.sizing, solves=walk.solves,
                   wall_time=time.perf_counter() - t0, last_mesh=walk.mesh,
                   failed_state=failed_state, tail=tuple(walk.tail))
+
+
+def start_state(scene, *, edge_length=None, accuracy=1e-3, max_time=STATE_TIME):
+    """A converged state of ``scene``'s shape to start a branch from: the direct solve (at
+    ``edge_length`` if given, else to ``accuracy``), and when that does not converge under
+    gravity, the branch in Bond number from BOND_START x Bo at the direct solve's resolution,
+    whose last state is the scene. Returns the direct solve when neither converges (its
+    reason then says that the continuation was tried)."""
+    t0 = time.perf_counter()
+    budget = min(STATE_TIME, max_time)
+    direct = (solve_mesh(scene, edge_length=edge_length, max_time=budget)
+              if edge_length is not None else
+              solve_mesh(scene, accuracy=accuracy, max_time=budget))
+    if (direct.converged and direct.morphology == scene.shape) or not scene.bond > 0.0:
+        return direct
+    h = edge_length if edge_length is not None else direct.solver.sizing
+    light = with_value(scene, "bond", BOND_START * scene.bond)
+    origin = solve_mesh(light, edge_length=h, max_time=budget)
+    if not (origin.converged and origin.morphology == scene.shape):
+        return replace(direct, reason=f"{direct.reason}; continuation in Bo not tried: its "
+                                      f"start at Bo = {light.bond:.3g} did not converge")
+    walk = follow(light, "bond", scene.bond, start=origin, max_time=max(
+        0.0, max_time - (time.perf_counter() - t0)))
+    if walk.end != "reached":
+        return replace(direct, reason=f"{direct.reason}; continuation in Bo from "
+                                      f"{light.bond:.3g} ended: {walk.reason[:200]}")
+    last = walk.tail[-1][1]
+    note = (f"started by continuation in Bo from {light.bond:.3g} ({len(walk.states)} "
+            f"states): the direct solve did not converge")
+    return replace(last, events=last.events + (note,), reason=f"{note}; {last.reason}")
 
 
 class _Walk:

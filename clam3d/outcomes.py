@@ -56,8 +56,6 @@ END_MARGIN = 2.0
 #: any direct solve: the pendant fold was measured at Bo V_R = 1.02 x 4 pi (Bo 0.0218,
 #: theta 30 deg) and 1.3 x 4 pi (Bo 0.0044).
 HEAVY_FACTOR = 2.0
-#: The Bond-number route starts at this fraction of the scene's Bo.
-BOND_START = 0.05
 #: The contact-angle route starts from the nearest angle in this range [deg].
 COMFORTABLE_ANGLES = (30.0, 120.0)
 #: A rolled-up state whose liquid centroid lies within this distance of the axis [r] has no
@@ -304,7 +302,7 @@ def _volume_route(scene, run):
 
 
 def _bond_route(scene, run):
-    return _follow_route(scene, "bond", BOND_START * scene.bond, run)
+    return _follow_route(scene, "bond", br.BOND_START * scene.bond, run)
 
 
 def _angle_route(scene, run):
@@ -355,11 +353,14 @@ def _follow_route(scene, parameter, origin, run, known_end=None):
 
 def _refined(scene, branch, run, label):
     """The branch's last state (at the scene) refined to the accuracy asked for."""
-    opts = {k: v for k, v in run.options.items() if k not in ("side", "refinements")}
+    opts = {k: v for k, v in run.options.items() if k not in ("side", "refinements", "upkeep")}
     opts["max_time"] = min(opts.get("max_time", MAX_TIME), max(run.left, br.STATE_TIME))
     if opts.get("edge_length") is not None:
         opts["edge_length"] = branch.sizing
-    eq = solve_mesh(scene, accuracy=run.accuracy, initial=branch.last_mesh, **opts)
+    # upkeep 0: the branch's mesh is converged and healthy, and the upkeep rounds of a cold
+    # start undo that (a sagged barrel at V_R 13, theta 15 deg, Bo 0.0218: from residual 1e-8
+    # to a stall at 67 with them, converged to accuracy 1e-3 in 9 s without)
+    eq = solve_mesh(scene, accuracy=run.accuracy, initial=branch.last_mesh, upkeep=0, **opts)
     note = f"reached by {label}"
     if eq.converged:
         return _Answer("equilibrium", note, eq=replace(

@@ -92,11 +92,13 @@ def _grid(lo, hi, count):
 
 
 def _is_stable(volume, theta, bond, shape):
-    """Whether the scene's shape converges as itself and is stable (a cheap solve)."""
-    import clam3d
+    """Whether the scene's shape converges as itself and is stable (a cheap solve; under
+    gravity reached by continuation in Bo when the direct solve stalls, as a sagged barrel's
+    does: clam3d.branch.start_state)."""
+    from clam3d.branch import start_state
 
-    eq = clam3d.solve_mesh(_scene(volume, theta, bond, shape), accuracy=START_ACCURACY,
-                           max_time=120.0)
+    eq = start_state(_scene(volume, theta, bond, shape), accuracy=START_ACCURACY,
+                     max_time=120.0)
     return eq.converged and eq.stable is True and eq.morphology == shape
 
 

@@ -288,3 +288,23 @@ def test_a_fold_not_confirmed_at_the_first_pressure_step_is_tried_at_a_smaller_o
     steps.clear()
     lim_mod._fold_evidence(fine, -5e-5)
     assert steps == [-5e-5]
+
+
+def test_a_sagged_start_the_direct_solve_misses_is_reached_by_continuation_in_bo():
+    # theta 15 deg, Bo 0.0218, V_R 13: the barrel sags until its upper film is ~0.15 thick;
+    # the direct solve from the weightless barrel stalls, the Bo branch from 0.05 Bo gets there
+    from clam3d.branch import BOND_START, start_state
+    from clam3d.meshsolve import solve_mesh
+
+    scene = clam3d.Scene(13.0, 15.0, bond=0.0218, shape="barrel")
+    direct = solve_mesh(scene, edge_length=0.25, max_time=60.0)
+    assert not direct.converged  # what the fallback is for
+    start = start_state(scene, edge_length=0.25)
+    assert start.converged and start.morphology == "barrel" and start.stable is True
+    assert f"continuation in Bo from {BOND_START * 0.0218:.3g}" in start.reason
+    assert start.residual < 1e-6 and abs(start.volume - 13.0) < 1e-6 * 13.0
+    assert start.centroid[2] < -0.1  # sagged: the liquid's centroid well below the axis
+    # a state of the same branch: a direct solve from it converges at once and stays there
+    again = solve_mesh(scene, edge_length=0.25, initial=Mesh.from_faces(start.vertices,
+                                                                        start.faces), upkeep=0)
+    assert again.converged and abs(again.energy - start.energy) < 1e-6 * abs(start.energy)

@@ -173,3 +173,14 @@ def test_each_outcome_is_reached_by_a_scene(volume, theta, bond, shape, outcome)
                               max_time=120.0)
         assert direct.outcome == "converged", direct.reason
         assert abs(eq.energy - direct.energy) <= 2.0 * (eq.energy_error + direct.energy_error)
+
+
+@pytest.mark.slow
+def test_a_sagged_barrel_reached_in_bo_is_refined_from_its_branch_mesh():
+    # theta 15 deg, Bo 0.0218, V_R 13: the direct solve stalls, the Bo route reaches the
+    # scene; refining its converged mesh with the upkeep of a cold start stalled again (at a
+    # residual of 67) and the answer was "became clamshell", though this barrel is stable
+    eq = clam3d.solve(clam3d.Scene(13.0, 15.0, bond=0.0218, shape="barrel"))
+    assert eq.outcome == "converged" and eq.morphology == "barrel" and eq.stable is True
+    assert "reached by continuation in bond" in eq.reason
+    assert eq.estimates.met is True
