@@ -309,7 +309,9 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
     edge_length : float or clam3d.mesh.Sizing, optional
         The working resolution [r].
     start : clam3d.Equilibrium, optional
-        An already converged start (with its mesh) at the working resolution.
+        An already converged start (with its mesh) at the working resolution. Default:
+        start_state (the direct solve, or under gravity the continuation in Bo when that
+        stalls).
     keep_meshes : bool
         Keep every state's mesh (memory: ~100 bytes per triangle per state).
     max_solves : int
