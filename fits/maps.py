@@ -111,7 +111,9 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
         Each window's ends inside the range (a window reaching past the range has no end
         there), ordered by volume.
     windows : list of (float, float)
-        The windows [V_lo, V_hi] (the range's bounds where they reach past it).
+        The windows [V_lo, V_hi] (the range's bounds where they reach past it). Where an end
+        failed, the window reaches only as far as its branch converged: stability beyond is
+        not claimed.
     note : str
         What was found, in words.
     """
@@ -147,8 +149,12 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
                 continue
             side = "above" if direction < 0 else "below"
             if lim.kind == "failed" or not math.isfinite(lim.value):
+                # the window is known only as far as the branch got: its end is not claimed
+                reached = _reached(lim, start)
                 crossings.append(Crossing(curve, theta, math.nan, math.nan, "failed", side,
-                                          lim.reason))
+                                          f"{lim.reason}; stable as far as V_R = "
+                                          f"{reached:.6g}, where the branch stopped"))
+                window[0 if direction < 0 else 1] = reached
                 continue
             crossings.append(Crossing(curve, theta, lim.value, lim.uncertainty, lim.kind,
                                       side, lim.reason))
@@ -158,6 +164,12 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
             f"{[round(s, 3) for s in tried]}" if windows else
             f"no stable {shape} among the starts V_R = {[round(s, 3) for s in tried]}")
     return sorted(crossings, key=lambda c: (math.isnan(c.volume), c.volume)), windows, note
+
+
+def _reached(lim, start):
+    """The last volume a failed limit's branch converged at (the start when it has none)."""
+    values = lim.branch.values if lim.branch is not None else ()
+    return float(values[-1]) if len(values) else float(start)
 
 
 def _energy(volume, theta, bond, shape, accuracy):

@@ -1,0 +1,43 @@
+"""fits.maps on stand-in branch ends: what a map claims from the ends it was given."""
+
+import math
+from types import SimpleNamespace
+
+import clam3d
+from fits import maps
+
+
+def fake_limit(ends):
+    """A clam3d.limit stand-in: ``ends[direction]`` is (kind, value, branch values)."""
+    def limit(scene, parameter, direction, **kwargs):
+        kind, value, values = ends[direction]
+        return SimpleNamespace(kind=kind, value=value, uncertainty=0.01 * value,
+                               reason=f"stand-in {kind}",
+                               branch=SimpleNamespace(values=tuple(values)))
+    return limit
+
+
+def test_a_failed_end_claims_the_window_only_as_far_as_its_branch_got(monkeypatch):
+    # the barrel is stable at one start of the default grid (V_R 15.9); its branch stopped
+    # converging at 13.76 going down (a numerical failure, no end located) and folds at 191.5
+    monkeypatch.setattr(maps, "_is_stable", lambda volume, *a: 10.0 < volume < 20.0)
+    monkeypatch.setattr(clam3d, "limit", fake_limit({
+        -1: ("failed", math.nan, (15.9, 14.3, 13.76)),
+        +1: ("fold", 191.5, (15.9, 100.0, 191.0))}))
+    crossings, windows, _ = maps.shape_windows("barrel", 0.0218, 15.0)
+    assert windows[0] == (13.76, 191.5)  # not (2, 191.5): stability below 13.76 is unknown
+    failed = [c for c in crossings if c.kind == "failed"]
+    assert len(failed) == 1 and math.isnan(failed[0].volume)
+    assert "stable as far as V_R = 13.76, where the branch stopped" in failed[0].reason
+    m = maps.MorphologyMap(0.0218, (15.0,), maps.VOLUMES, tuple(crossings),
+                           {("barrel", 15.0): windows})
+    assert not m.stable("barrel", 15.0, 5.0) and m.stable("barrel", 15.0, 50.0)
+
+
+def test_a_start_whose_branch_has_no_state_claims_only_the_start(monkeypatch):
+    monkeypatch.setattr(maps, "_is_stable", lambda *a: True)
+    monkeypatch.setattr(clam3d, "limit", fake_limit({-1: ("failed", math.nan, ()),
+                                                     +1: ("failed", math.nan, ())}))
+    _, windows, _ = maps.shape_windows("clamshell", 0.0218, 30.0, volumes=(2.0, 1000.0))
+    starts = maps._grid(2.0, 1000.0, maps.START_GRID)[1:-1]
+    assert windows == [(float(s), float(s)) for s in starts]
