@@ -61,9 +61,9 @@ STATE_TIME = 120.0
 #: KKT residual of the states [gamma / r]: energies move by O(residual^2), eigenvalues by
 #: O(residual), both far below their discretisation errors at 1e-8.
 STATE_TOL = 1e-8
-#: Mesh upkeep on every UPKEEP_EVERY-th state (and on a retry after a failed corrector):
-#: warm starts converge in a few Newton steps on the mesh they come with, and upkeep on
-#: every state would double that.
+#: Mesh upkeep on every UPKEEP_EVERY-th state, never on a retry after a failed corrector
+#: (Walk.step): warm starts converge in a few Newton steps on the mesh they come with, and
+#: upkeep on every state would double that.
 UPKEEP_EVERY = 4
 #: |component| of the (unit) gravity direction along the fiber below which it counts as zero.
 AXIS_TOL = 1e-9
