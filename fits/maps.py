@@ -152,8 +152,8 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
                 # the window is known only as far as the branch got: its end is not claimed
                 reached = _reached(lim, start)
                 crossings.append(Crossing(curve, theta, math.nan, math.nan, "failed", side,
-                                          f"{lim.reason}; stable as far as V_R = "
-                                          f"{reached:.6g}, where the branch stopped"))
+                                          f"stable as far as V_R = {reached:.6g}, where the "
+                                          f"branch stopped: {lim.reason}"))
                 window[0 if direction < 0 else 1] = reached
                 continue
             crossings.append(Crossing(curve, theta, lim.value, lim.uncertainty, lim.kind,

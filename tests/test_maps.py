@@ -28,7 +28,8 @@ def test_a_failed_end_claims_the_window_only_as_far_as_its_branch_got(monkeypatc
     assert windows[0] == (13.76, 191.5)  # not (2, 191.5): stability below 13.76 is unknown
     failed = [c for c in crossings if c.kind == "failed"]
     assert len(failed) == 1 and math.isnan(failed[0].volume)
-    assert "stable as far as V_R = 13.76, where the branch stopped" in failed[0].reason
+    # first, so that the map point's reason (each crossing's cut at 200 characters) keeps it
+    assert failed[0].reason.startswith("stable as far as V_R = 13.76, where the branch stopped")
     m = maps.MorphologyMap(0.0218, (15.0,), maps.VOLUMES, tuple(crossings),
                            {("barrel", 15.0): windows})
     assert not m.stable("barrel", 15.0, 5.0) and m.stable("barrel", 15.0, 50.0)
