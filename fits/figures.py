@@ -167,7 +167,8 @@ def morphology_map_figure(mmap, ax=None):
         fig, ax = plt.subplots(figsize=(7, 5))
     angles = np.array(sorted(mmap.contact_angles))
     lo, hi = mmap.volumes
-    v = np.exp(np.linspace(np.log(lo), np.log(hi), 120))
+    v_edges = np.exp(np.linspace(np.log(lo), np.log(hi), 121))
+    v = np.sqrt(v_edges[1:] * v_edges[:-1])  # the cells' centres, where the regime is read
     names = sorted(REGIME_COLOURS)
     if len(angles) > 1:
         edges = np.concatenate([[angles[0] - 0.5 * (angles[1] - angles[0])],
@@ -179,7 +180,7 @@ def morphology_map_figure(mmap, ax=None):
     from matplotlib.colors import ListedColormap
 
     cmap = ListedColormap([REGIME_COLOURS[n] for n in names])
-    ax.pcolormesh(edges, v, grid, cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5,
+    ax.pcolormesh(edges, v_edges, grid, cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5,
                   shading="flat")
     for curve, (colour, marker) in CURVE_STYLES.items():
         pts = [c for c in mmap.crossings if c.curve == curve and np.isfinite(c.volume)]

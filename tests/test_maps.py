@@ -3,6 +3,8 @@
 import math
 from types import SimpleNamespace
 
+import numpy as np
+
 import clam3d
 from fits import maps
 
@@ -42,3 +44,27 @@ def test_a_start_whose_branch_has_no_state_claims_only_the_start(monkeypatch):
     _, windows, _ = maps.shape_windows("clamshell", 0.0218, 30.0, volumes=(2.0, 1000.0))
     starts = maps._grid(2.0, 1000.0, maps.START_GRID)[1:-1]
     assert windows == [(float(s), float(s)) for s in starts]
+
+
+def test_the_map_figure_shades_each_cell_with_the_regime_there():
+    from matplotlib.collections import QuadMesh
+
+    from fits.figures import REGIME_COLOURS
+
+    angles = (15.0, 25.0, 35.0)
+    windows = {("clamshell", t): [(2.0, 600.0)] for t in angles}
+    windows[("barrel", 15.0)] = [(13.76, 192.6)]
+    fold = [maps.Crossing("clamshell limit", t, 600.0, 1.0, "fold", "below", "stand-in")
+            for t in angles]
+    m = maps.MorphologyMap(0.0218, angles, (2.0, 1000.0), tuple(fold), windows)
+    fig = m.figure()
+    cells = [c for c in fig.axes[0].collections if isinstance(c, QuadMesh)]
+    assert len(cells) == 1
+    grid = np.asarray(cells[0].get_array()).reshape(-1, len(angles))
+    names = sorted(REGIME_COLOURS)
+    edges = np.exp(np.linspace(np.log(2.0), np.log(1000.0), len(grid) + 1))
+    for row, (a, b) in enumerate(zip(edges, edges[1:])):
+        v = math.sqrt(a * b)
+        assert [names[int(k)] for k in grid[row]] == [m.regime(t, v) for t in angles]
+    assert {names[int(k)] for k in grid[:, 0]} == {"clamshell only", "both (unknown preferred)",
+                                                   "none"}
