@@ -446,7 +446,9 @@ def map_from_frame(frame, bond, contact_angles, volumes, wall_time=0.0):
     for _, row in frame.iterrows():
         theta = float(row["contact_angle"])
         for c in _listed(row.get("crossings")):
-            crossings.append(Crossing(**c))
+            # a failed crossing's NaN volume is stored as JSON null
+            crossings.append(Crossing(**{**c, **{k: math.nan for k in ("volume", "uncertainty")
+                                                 if c.get(k) is None}}))
         if row["curve"] != "equal energy":
             shape = row["curve"].split()[0]
             windows[(shape, theta)] = [tuple(w) for w in _listed(row.get("windows"))]

@@ -68,3 +68,16 @@ def test_the_map_figure_shades_each_cell_with_the_regime_there():
         assert [names[int(k)] for k in grid[row]] == [m.regime(t, v) for t in angles]
     assert {names[int(k)] for k in grid[:, 0]} == {"clamshell only", "both (unknown preferred)",
                                                    "none"}
+
+
+def test_a_stored_failed_crossing_reads_back_as_nan():
+    import pandas as pd
+
+    failed = maps.Crossing("barrel limit", 15.0, math.nan, math.nan, "failed", "above", "why")
+    row = {"contact_angle": 15.0, "curve": "barrel limit", "status": "failed",
+           "reason": "why", "windows": [[13.76, 192.6]],
+           "crossings": [{**failed.to_dict(), "volume": None, "uncertainty": None}]}  # JSON
+    m = maps.map_from_frame(pd.DataFrame([row]), 0.0218, (15.0,), (2.0, 1000.0))
+    assert math.isnan(m.crossings[0].volume) and math.isnan(m.crossings[0].uncertainty)
+    assert m.windows[("barrel", 15.0)] == [(13.76, 192.6)] and len(m.failures) == 1
+    m.figure()  # draws: a NaN crossing is left out of the curves
