@@ -147,7 +147,9 @@ def map_figure(maps):
 #: Regime colours of a morphology map (fits.maps.REGIMES).
 REGIME_COLOURS = {"barrel only": "#9ecae1", "clamshell only": "#fdae6b",
                   "both (barrel preferred)": "#c7e9c0", "both (clamshell preferred)": "#a1d99b",
-                  "none": "#eeeeee", "both (unknown preferred)": "#d9d9d9"}
+                  "none": "#eeeeee", "both (unknown preferred)": "#d9d9d9",
+                  "barrel; clamshell undetermined": "#deebf7",
+                  "clamshell; barrel undetermined": "#fee6ce", "undetermined": "#ffffff"}
 CURVE_STYLES = {"barrel limit": ("C0", "o"), "clamshell limit": ("C1", "s"),
                 "equal energy": ("k", "^")}
 

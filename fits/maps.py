@@ -18,7 +18,10 @@ Every curve may be crossed more than once as V_R grows (re-entrance): a window i
 from every stable start on a grid of volumes that no earlier window covers, and the energy
 difference is sampled over the whole range. Between the curves, at each volume, the regime is
 "barrel only", "clamshell only", "both (barrel preferred)", "both (clamshell preferred)" or
-"none" (no stable state: past detachment, or neither shape stable).
+"none" (no stable state: past detachment, or neither shape stable). Where a shape's window
+could not be bounded (a failed end, a start that did not converge), the map does not claim
+that shape unstable outside its computed windows: there the regime is "barrel; clamshell
+undetermined", "clamshell; barrel undetermined" or "undetermined".
 
 The points are tasks of fits.sweep (task "map": one row per contact angle and curve, resumable,
 on local processes or a Dask cluster).
@@ -32,7 +35,8 @@ import numpy as np
 
 CURVES = ("barrel limit", "clamshell limit", "equal energy")
 REGIMES = ("barrel only", "clamshell only", "both (barrel preferred)",
-           "both (clamshell preferred)", "none")
+           "both (clamshell preferred)", "none", "barrel; clamshell undetermined",
+           "clamshell; barrel undetermined", "undetermined")
 #: Default volume range of a map [-].
 VOLUMES = (2.0, 1000.0)
 #: Stable starts are looked for on this many log-spaced volumes of the range.
@@ -327,7 +331,20 @@ class MorphologyMap:
         c = self.stable("clamshell", contact_angle, volume)
         if b and c:
             return f"both ({self.preferred(contact_angle, volume)} preferred)"
-        return "barrel only" if b else "clamshell only" if c else "none"
+        b_open = not b and self.undetermined("barrel", contact_angle)
+        c_open = not c and self.undetermined("clamshell", contact_angle)
+        if b:
+            return "barrel; clamshell undetermined" if c_open else "barrel only"
+        if c:
+            return "clamshell; barrel undetermined" if b_open else "clamshell only"
+        return "undetermined" if b_open or c_open else "none"
+
+    def undetermined(self, shape, contact_angle):
+        """Whether ``shape``'s windows at this angle are not known to be all of them: one of
+        its ends failed, or the curve was not computed there."""
+        return (shape, contact_angle) not in self.windows or any(
+            c.curve == f"{shape} limit" and c.contact_angle == contact_angle
+            and c.kind == "failed" for c in self.crossings)
 
     def preferred(self, contact_angle, volume):
         """The shape of lower energy at (theta, V_R), from the equal-energy crossings below

@@ -81,3 +81,16 @@ def test_a_stored_failed_crossing_reads_back_as_nan():
     assert math.isnan(m.crossings[0].volume) and math.isnan(m.crossings[0].uncertainty)
     assert m.windows[("barrel", 15.0)] == [(13.76, 192.6)] and len(m.failures) == 1
     m.figure()  # draws: a NaN crossing is left out of the curves
+
+
+def test_a_shape_whose_window_was_not_bounded_is_not_called_unstable():
+    failed = maps.Crossing("barrel limit", 15.0, math.nan, math.nan, "failed", "above", "why")
+    windows = {("clamshell", 15.0): [(2.0, 600.0)], ("barrel", 15.0): [(13.76, 192.6)]}
+    known = maps.MorphologyMap(0.0218, (15.0,), (2.0, 1000.0), (), windows)
+    unsure = maps.MorphologyMap(0.0218, (15.0,), (2.0, 1000.0), (failed,), windows)
+    assert known.regime(15.0, 5.0) == "clamshell only"
+    assert unsure.regime(15.0, 5.0) == "clamshell; barrel undetermined"
+    assert known.regime(15.0, 50.0) == unsure.regime(15.0, 50.0) == "both (unknown preferred)"
+    assert known.regime(15.0, 800.0) == "none" and unsure.regime(15.0, 800.0) == "undetermined"
+    assert set(r for *_, r in unsure.regimes(15.0)) <= set(maps.REGIMES) | {
+        "both (unknown preferred)"}
