@@ -201,7 +201,8 @@ def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0):
     """Volumes where E_barrel = E_clamshell within ``volumes``: list of Crossing.
 
     The difference is sampled on ENERGY_GRID log-spaced volumes at a coarse accuracy
-    (START_ACCURACY) where both shapes are equilibria; each sign change is then refined by
+    (START_ACCURACY) where both shapes are equilibria, again at ENERGY_ACCURACY where the
+    coarse difference lies within its errors; each sign change is then refined by
     regula falsi in log V at ENERGY_ACCURACY (the energies near the line differ by ~1e-4
     relative, so a coarse sign is trusted only to bracket), until the bracket is within
     ``tolerance`` or the difference is within its error. The uncertainty is the remaining
@@ -213,6 +214,11 @@ def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0):
     samples = []
     for v in _grid(*volumes, ENERGY_GRID):
         d = _difference(v, theta, bond, START_ACCURACY)
+        if d is not None and abs(d[0]) <= COMPARE_SAFETY * d[1]:
+            # a coarse sign within its errors is no sign: at theta 15 deg, Bo 0.0218 the
+            # difference is -0.065 at V_R 16 and +0.069 at 50 (errors ~0.007 at 1e-3), and the
+            # coarse samples missed that crossing
+            d = _difference(v, theta, bond, ENERGY_ACCURACY)
         if d is not None:
             samples.append((v, d[0]))
     out = []

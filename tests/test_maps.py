@@ -94,3 +94,20 @@ def test_a_shape_whose_window_was_not_bounded_is_not_called_unstable():
     assert known.regime(15.0, 800.0) == "none" and unsure.regime(15.0, 800.0) == "undetermined"
     assert set(r for *_, r in unsure.regimes(15.0)) <= set(maps.REGIMES) | {
         "both (unknown preferred)"}
+
+
+def test_a_coarse_energy_sign_within_its_errors_is_refined_before_it_counts(monkeypatch):
+    # a stand-in difference whose coarse values all say "barrel lower" within errors larger
+    # than the difference; the finer ones change sign at V_R 30
+    asked = []
+
+    def difference(volume, theta, bond, accuracy):
+        asked.append(accuracy)
+        d = 0.1 * math.log(volume / 30.0)
+        return (abs(d) + 0.01, 1.0) if accuracy == maps.START_ACCURACY else (d, 1e-4)
+
+    monkeypatch.setattr(maps, "_difference", difference)
+    found = maps.equal_energy(0.0218, 15.0)
+    assert maps.ENERGY_ACCURACY in asked
+    assert len(found) == 1 and abs(found[0].volume - 30.0) <= found[0].uncertainty + 0.02 * 30
+    assert found[0].stable_side == "barrel"  # the difference grows with V: barrel lower above
