@@ -469,9 +469,11 @@ def map_from_frame(frame, bond, contact_angles, volumes, wall_time=0.0):
     for _, row in frame.iterrows():
         theta = float(row["contact_angle"])
         for c in _listed(row.get("crossings")):
-            # a failed crossing's NaN volume is stored as JSON null
-            crossings.append(Crossing(**{**c, **{k: math.nan for k in ("volume", "uncertainty")
-                                                 if c.get(k) is None}}))
+            fields = dict(c)
+            for k in ("volume", "uncertainty"):  # a failed crossing's NaN is stored as null
+                if fields.get(k) is None:
+                    fields[k] = math.nan
+            crossings.append(Crossing(**fields))
         if row["curve"] != "equal energy":
             shape = row["curve"].split()[0]
             windows[(shape, theta)] = [tuple(w) for w in _listed(row.get("windows"))]

@@ -9,9 +9,10 @@ import pytest
 
 import barrel
 import clam3d
-from clam3d.branch import follow, tangent
+from clam3d.branch import BOND_START, follow, start_state, tangent
 from clam3d.limits import fold_from_eigenvalues, limit, refine_end
 from clam3d.mesh import Mesh
+from clam3d.meshsolve import solve_mesh
 
 
 def _fold(v_star, a=0.2):
@@ -293,9 +294,6 @@ def test_a_fold_not_confirmed_at_the_first_pressure_step_is_tried_at_a_smaller_o
 def test_a_sagged_start_the_direct_solve_misses_is_reached_by_continuation_in_bo():
     # theta 15 deg, Bo 0.0218, V_R 13: the barrel sags until its upper film is ~0.15 thick;
     # the direct solve from the weightless barrel stalls, the Bo branch from 0.05 Bo gets there
-    from clam3d.branch import BOND_START, start_state
-    from clam3d.meshsolve import solve_mesh
-
     scene = clam3d.Scene(13.0, 15.0, bond=0.0218, shape="barrel")
     direct = solve_mesh(scene, edge_length=0.25, max_time=60.0)
     assert not direct.converged  # what the fallback is for
