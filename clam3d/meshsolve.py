@@ -48,6 +48,16 @@ CREEP_RINGS = 2
 #: The prefixes of the events that say the shape turned into another (classify).
 TOPOLOGICAL = ("rolled up", "contact line closed", "morphology changed")
 
+#: solve_mesh calls made in this process (solve_count): what a sweep's point reports as its
+#: number of solves.
+_SOLVES = 0
+
+
+def solve_count():
+    """How many times solve_mesh has been called in this process (each call one equilibrium
+    asked for, whatever its levels: a direct solve, a branch's corrector, a refinement)."""
+    return _SOLVES
+
 
 def morphology(mesh):
     """'barrel', 'clamshell' or 'other' from the winding of the contact loops around the fiber."""
@@ -151,7 +161,9 @@ def solve_mesh(scene, edge_length=None, tol=None, *, accuracy=None, grade=None, 
     bond > 0), at fixed volume; see clam3d.energy and DESIGN.md section 3. Error estimates:
     clam3d.accuracy; levels: clam3d.levels.
     """
+    global _SOLVES
     start = time.perf_counter()
+    _SOLVES += 1
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a clam3d.Scene, got {type(scene).__name__}")
     if scene.shape not in ("barrel", "clamshell"):

@@ -124,6 +124,7 @@ def _cmd_map(args):
         fh.write(png(mmap.figure()))
     frame = mmap.to_frame().drop(columns=["reason"])
     print(frame.to_string(index=False, float_format=lambda v: f"{v:.5g}"))
+    print(mmap.effort_frame().to_string(index=False, float_format=lambda v: f"{v:.0f}"))
     for note in mmap.failures:
         print(f"failed: {note}", file=sys.stderr)
     print(f"wrote {csv} and {args.out}/map.png ({mmap.wall_time:.0f} s; store {store})")

@@ -264,7 +264,10 @@ def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0):
 def map_point(point):
     """Task "map": one curve at one contact angle (fits.tasks). Value: the first crossing's
     V_R with its uncertainty; ``crossings``: every crossing (re-entrance); ``windows``: the
-    stable windows of a limit curve."""
+    stable windows of a limit curve; ``solves``: the solve_mesh calls the point made."""
+    from clam3d.meshsolve import solve_count
+
+    solves0 = solve_count()
     bond, theta, curve = point["bond"], point["contact_angle"], point["curve"]
     volumes = (point["volume_min"], point["volume_max"])
     tolerance = point["tolerance"]
@@ -284,7 +287,7 @@ def map_point(point):
             "uncertainty": first.uncertainty if first else None, "reason": reason,
             "kind": first.kind if first else ("failed" if failed else "none"),
             "crossings": [c.to_dict() for c in crossings],
-            "windows": [list(w) for w in windows]}
+            "windows": [list(w) for w in windows], "solves": solve_count() - solves0}
 
 
 @dataclass(frozen=True)
@@ -304,6 +307,9 @@ class MorphologyMap:
     failures : tuple of str
         Points that failed, with their reasons.
     wall_time : float [s]
+    effort : dict
+        {(curve, contact_angle): (solves, wall time [s])} of each point as stored (solves
+        NaN for a point stored before they were counted).
     """
 
     bond: float
@@ -313,6 +319,19 @@ class MorphologyMap:
     windows: dict = field(default_factory=dict)
     failures: tuple = ()
     wall_time: float = 0.0
+    effort: dict = field(default_factory=dict)
+
+    def effort_frame(self):
+        """Per curve: points, solves (sum, NaN unless every point counted them; median per
+        point) and wall time [s] (sum)."""
+        import pandas as pd
+
+        rows = [{"curve": c, "contact_angle": t, "solves": s, "wall_time": w}
+                for (c, t), (s, w) in self.effort.items()]
+        frame = pd.DataFrame(rows, columns=["curve", "contact_angle", "solves", "wall_time"])
+        return frame.groupby("curve", sort=False).agg(
+            points=("contact_angle", "size"), solves=("solves", lambda v: v.sum(min_count=len(v))),
+            median_solves=("solves", "median"), wall_time=("wall_time", "sum")).reset_index()
 
     def to_frame(self):
         """Tidy table: bond, contact_angle, curve, volume, uncertainty, kind, stable_side."""
@@ -465,9 +484,13 @@ def _listed(value):
 
 def map_from_frame(frame, bond, contact_angles, volumes, wall_time=0.0):
     """A MorphologyMap from the "map" rows of a fits.load frame."""
-    crossings, windows, failures = [], {}, []
+    crossings, windows, failures, effort = [], {}, [], {}
     for _, row in frame.iterrows():
         theta = float(row["contact_angle"])
+        solves = row.get("solves")
+        effort[(row["curve"], theta)] = (
+            float(solves) if solves is not None and solves == solves else math.nan,
+            float(row.get("wall_time", math.nan)))
         for c in _listed(row.get("crossings")):
             fields = dict(c)
             for k in ("volume", "uncertainty"):  # a failed crossing's NaN is stored as null
@@ -482,4 +505,4 @@ def map_from_frame(frame, bond, contact_angles, volumes, wall_time=0.0):
     crossings.sort(key=lambda c: (c.curve, c.contact_angle, c.volume))
     return MorphologyMap(float(bond), tuple(float(t) for t in contact_angles),
                          tuple(float(v) for v in volumes), tuple(crossings), windows,
-                         tuple(failures), wall_time)
+                         tuple(failures), wall_time, effort)

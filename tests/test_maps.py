@@ -111,3 +111,28 @@ def test_a_coarse_energy_sign_within_its_errors_is_refined_before_it_counts(monk
     assert maps.ENERGY_ACCURACY in asked
     assert len(found) == 1 and abs(found[0].volume - 30.0) <= found[0].uncertainty + 0.02 * 30
     assert found[0].stable_side == "barrel"  # the difference grows with V: barrel lower above
+
+
+def test_a_map_point_counts_the_solves_it_made(monkeypatch):
+    from clam3d import meshsolve
+
+    def windows(shape, bond, theta, volumes, tolerance, max_time):
+        for v in (20.0, 30.0):  # two real (coarse) solves stand for the point's work
+            meshsolve.solve_mesh(clam3d.Scene(v, 40.0), edge_length=0.8, stability=False)
+        return [], [(2.0, 1000.0)], "stand-in"
+
+    monkeypatch.setattr(maps, "shape_windows", windows)
+    point = {"bond": 0.0, "contact_angle": 40.0, "curve": "clamshell limit",
+             "volume_min": 2.0, "volume_max": 1000.0, "tolerance": 0.02, "max_time": None}
+    out = maps.map_point(point)
+    assert out["solves"] == 2
+    import pandas as pd
+
+    rows = [{**point, "status": "ok", "reason": "", "crossings": [], "windows": [[2, 1000]],
+             "solves": out["solves"], "wall_time": 3.0},
+            {**point, "curve": "barrel limit", "status": "ok", "reason": "", "crossings": [],
+             "windows": [], "wall_time": 1.0}]  # stored before solves were counted
+    effort = maps.map_from_frame(pd.DataFrame(rows), 0.0, (40.0,), (2.0, 1000.0)).effort_frame()
+    effort = effort.set_index("curve")
+    assert effort.loc["clamshell limit", "solves"] == 2
+    assert math.isnan(effort.loc["barrel limit", "solves"])  # unknown, not 0
