@@ -12,7 +12,11 @@ For each contact angle the map locates (DESIGN.md section 4, the seed's Figs. 3,
 - the **equal-energy line**: the volumes where the two shapes' energies are equal, located
   from energies with error bars (a sign change of E_clamshell - E_barrel, bisected in log V
   until the bracket meets the tolerance; where the difference is within the errors the
-  energies are refined first).
+  energies are refined first). It says which shape is preferred where both are stable, so a
+  map searches it only there: the limit points are swept first, and each equal-energy point
+  gets the overlap of the two shapes' windows at its angle (input ``within``; none, no
+  search: at Bo 0.0218 the barrel is stable at no volume from 25 deg up, and these points
+  cost 1456 s of the map's 7858 before).
 
 Every curve may be crossed more than once as V_R grows (re-entrance): a window is searched
 from every stable start on a grid of volumes that no earlier window covers, and the energy
@@ -28,6 +32,7 @@ on local processes or a Dask cluster).
 """
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -47,6 +52,33 @@ ENERGY_GRID = 7
 ENERGY_ACCURACY = 1e-3
 #: Accuracy of the solves that test a start for stability.
 START_ACCURACY = 1e-2
+#: An interval where both shapes are stable is sampled inset from its ends by this fraction
+#: of its log-width (at an end one shape's branch stops: a fold, a loss of stability).
+ENERGY_INSET = 0.02
+
+
+def overlap_windows(a, b):
+    """The intervals where a window of ``a`` and one of ``b`` overlap: [(lo, hi), ...]
+    (both lists of (V_lo, V_hi); intervals of zero width are left out)."""
+    out = []
+    for a0, a1 in a:
+        for b0, b1 in b:
+            lo, hi = max(a0, b0), min(a1, b1)
+            if hi > lo:
+                out.append((float(lo), float(hi)))
+    return sorted(out)
+
+
+def check_within(within, volumes):
+    """ValueError unless ``within`` is a list of [lo, hi] with lo < hi inside ``volumes``."""
+    lo, hi = volumes
+    ok = isinstance(within, (list, tuple)) and all(
+        isinstance(w, (list, tuple)) and len(w) == 2 and
+        all(isinstance(x, (int, float)) and math.isfinite(x) for x in w) and
+        lo * (1 - 1e-9) <= w[0] < w[1] <= hi * (1 + 1e-9) for w in within)
+    if not ok:
+        raise ValueError(f"within must be a list of [lo, hi] volume intervals with "
+                         f"{lo:g} <= lo < hi <= {hi:g}, got {within!r}")
 
 
 @dataclass(frozen=True)
@@ -197,7 +229,7 @@ def _difference(volume, theta, bond, accuracy):
     return c[0] - b[0], b[1] + c[1]
 
 
-def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0):
+def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0, within=None):
     """Volumes where E_barrel = E_clamshell within ``volumes``: list of Crossing.
 
     The difference is sampled on ENERGY_GRID log-spaced volumes at a coarse accuracy
@@ -207,22 +239,55 @@ def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0):
     relative, so a coarse sign is trusted only to bracket), until the bracket is within
     ``tolerance`` or the difference is within its error. The uncertainty is the remaining
     bracket plus the shift the energies' errors allow, err / |d(E_c - E_b)/dV|.
+
+    ``within``: the volume intervals [(lo, hi), ...] where both shapes are stable (the
+    overlap of the limit curves' windows, overlap_windows). Given, each interval is sampled
+    on its own (ENERGY_GRID volumes, inset by ENERGY_INSET at its ends, where a branch ends)
+    and only sign changes inside it count: the line says which shape is preferred where
+    both are stable (DESIGN.md section 4). An empty ``within`` is no search at all. None:
+    the whole range.
     """
     from clam3d.accuracy import COMPARE_SAFETY
 
     t0 = time.perf_counter()
-    samples = []
-    for v in _grid(*volumes, ENERGY_GRID):
-        d = _difference(v, theta, bond, START_ACCURACY)
-        if d is not None and abs(d[0]) <= COMPARE_SAFETY * d[1]:
-            # a coarse sign within its errors is no sign: at theta 15 deg, Bo 0.0218 the
-            # difference is -0.065 at V_R 16 and +0.069 at 50 (errors ~0.007 at 1e-3), and the
-            # coarse samples missed that crossing
-            d = _difference(v, theta, bond, ENERGY_ACCURACY)
-        if d is not None:
-            samples.append((v, d[0]))
+    runs = []
+    for grid in _energy_grids(volumes, within):
+        samples = []
+        for v in grid:
+            if time.perf_counter() - t0 > max_time:
+                break
+            d = _difference(v, theta, bond, START_ACCURACY)
+            if d is not None and abs(d[0]) <= COMPARE_SAFETY * d[1]:
+                # a coarse sign within its errors is no sign: at theta 15 deg, Bo 0.0218 the
+                # difference is -0.065 at V_R 16 and +0.069 at 50 (errors ~0.007 at 1e-3),
+                # and the coarse samples missed that crossing
+                d = _difference(v, theta, bond, ENERGY_ACCURACY)
+            if d is not None:
+                samples.append((v, d[0]))
+        runs.append(samples)
+    pairs = [pair for samples in runs for pair in zip(samples, samples[1:])]
+    return _refine_crossings(pairs, theta, bond, tolerance, max_time, t0)
+
+
+def _energy_grids(volumes, within):
+    """The volumes the energy difference is sampled at: one log-spaced grid per interval."""
+    if within is None:
+        return [_grid(*volumes, ENERGY_GRID)]
+    grids = []
+    for lo, hi in within:
+        inset = ENERGY_INSET * math.log(hi / lo)
+        a, b = math.exp(math.log(lo) + inset), math.exp(math.log(hi) - inset)
+        if b > a:
+            grids.append(_grid(a, b, ENERGY_GRID if b / a > 1.5 else 3))
+    return grids
+
+
+def _refine_crossings(pairs, theta, bond, tolerance, max_time, t0):
+    """Each sign change between consecutive samples, refined (equal_energy)."""
+    from clam3d.accuracy import COMPARE_SAFETY
+
     out = []
-    for (va, da), (vb, db) in zip(samples, samples[1:]):
+    for (va, da), (vb, db) in pairs:
         if da * db > 0.0 or time.perf_counter() - t0 > max_time:
             continue
         ends = [_difference(v, theta, bond, ENERGY_ACCURACY) for v in (va, vb)]
@@ -273,7 +338,14 @@ def map_point(point):
     tolerance = point["tolerance"]
     max_time = point["max_time"] or 1800.0
     if curve == "equal energy":
-        crossings, windows, note = equal_energy(bond, theta, volumes, tolerance, max_time), [], ""
+        within = point.get("within")
+        crossings, windows = equal_energy(bond, theta, volumes, tolerance, max_time,
+                                          within=within), []
+        note = ("" if within is None else
+                f"searched where both shapes are stable, V_R in "
+                f"{[(round(a, 4), round(b, 4)) for a, b in within]}" if within else
+                "no volume where both shapes are stable (the limit curves' windows do not "
+                "overlap): no equal-energy crossing is looked for")
     else:
         crossings, windows, note = shape_windows(curve.split()[0], bond, theta, volumes,
                                                  tolerance, max_time)
@@ -425,7 +497,9 @@ def morphology_map(bond, contact_angles, volumes=VOLUMES, *, store, tolerance=0.
     max_time : float, optional
         Wall-time budget per point [s].
     curves : sequence of str
-        Which of CURVES to compute.
+        Which of CURVES to compute. The limit curves are swept first; the equal-energy
+        points then search only where both shapes are stable (the overlap of their windows,
+        the points' input ``within``), or the whole range when a limit curve is not asked.
 
     Returns
     -------
@@ -437,20 +511,44 @@ def morphology_map(bond, contact_angles, volumes=VOLUMES, *, store, tolerance=0.
         Naming the parameter: a negative or non-finite Bond number, angles outside (0, 90],
         a bad volume range or tolerance, an unknown curve.
     """
+    import pandas as pd
+
+    t0 = time.perf_counter()
+    limits = [c for c in curves if c != "equal energy"]
+    points = map_points(bond, contact_angles, volumes, tolerance=tolerance, max_time=max_time,
+                        curves=limits)
+    frame = _swept(points, store, workers, executor, progress, retry_failed)
+    if "equal energy" in curves:
+        both = {"barrel limit", "clamshell limit"} <= set(limits)
+        energy = map_points(bond, contact_angles, volumes, tolerance=tolerance,
+                            max_time=max_time, curves=("equal energy",))
+        if both:  # held to where both shapes are stable (equal_energy)
+            windows = map_from_frame(frame, bond, contact_angles, volumes).windows
+            for p in energy:
+                t = p["contact_angle"]
+                p["within"] = [list(w) for w in overlap_windows(
+                    windows.get(("barrel", t), []), windows.get(("clamshell", t), []))]
+        frame = pd.concat([frame, _swept(energy, store, workers, executor, progress,
+                                         retry_failed)], ignore_index=True)
+    return map_from_frame(frame, bond, contact_angles, volumes, time.perf_counter() - t0)
+
+
+def _swept(points, store, workers, executor, progress, retry_failed):
+    """Sweep the points into the store; their rows (a fits.load frame)."""
+    import pandas as pd
+
     from .store import point_key
     from .sweep import load, sweep
     from .tasks import TASKS
 
-    t0 = time.perf_counter()
-    points = map_points(bond, contact_angles, volumes, tolerance=tolerance, max_time=max_time,
-                        curves=curves)
+    if not points:
+        return load(store, task="map").iloc[0:0] if os.path.exists(store) else pd.DataFrame()
     sweep("map", points, store=store, workers=workers, executor=executor, progress=progress,
           retry_failed=retry_failed)
     task = TASKS["map"]
     keys = {point_key(task.name, task.prepare(p), task.unkeyed) for p in points}
     frame = load(store, task="map")
-    frame = frame[frame["key"].isin(keys)]
-    return map_from_frame(frame, bond, contact_angles, volumes, time.perf_counter() - t0)
+    return frame[frame["key"].isin(keys)]
 
 
 def map_points(bond, contact_angles, volumes=VOLUMES, *, tolerance=0.02, max_time=None,

@@ -29,7 +29,9 @@ Registered tasks (:data:`TASKS`):
 Morphology maps (:func:`fits.morphology_map`) are rows of the task "map": inputs ``bond``
 [-], ``contact_angle`` [deg] and ``curve`` ("barrel limit", "clamshell limit", "equal
 energy"), value the curve's first V_R [-] with its uncertainty, outputs ``kind`` (how it was
-located), ``crossings`` (every crossing) and ``windows`` (the stable windows of a limit).
+located), ``crossings`` (every crossing), ``windows`` (the stable windows of a limit) and
+``solves``; an equal-energy point may have ``within``, the volume intervals where both shapes
+are stable (from the limit points), to which its search is held.
 """
 
 import math
@@ -52,6 +54,10 @@ class Task:
         Inputs a point must have; None for a task without a declared schema (any inputs).
     defaults : dict
         Optional inputs and the values a point takes when it does not give them.
+    optional : tuple of str
+        Optional inputs without a default: part of a point's identity only when it gives
+        them (an input added to a task later, so that the points stored before keep their
+        identity).
     unkeyed : tuple of str
         Inputs that change how long a point may take, not what it answers (time budgets):
         stored with the point, left out of its identity.
@@ -66,6 +72,7 @@ class Task:
     function: Callable
     required: tuple = None
     defaults: dict = field(default_factory=dict)
+    optional: tuple = ()
     unkeyed: tuple = ()
     check: Callable = None
     available: Callable = None
@@ -83,7 +90,7 @@ class Task:
         if not isinstance(point, dict):
             raise ValueError(f"a point must be a dict of inputs, got {type(point).__name__}")
         if self.required is not None:
-            allowed = set(self.required) | set(self.defaults)
+            allowed = set(self.required) | set(self.defaults) | set(self.optional)
             unknown = sorted(set(point) - allowed)
             if unknown:
                 raise ValueError(f"unknown input {unknown[0]!r} for task {self.name!r} "
@@ -231,10 +238,17 @@ def detach_point(point):
 def _check_map(point):
     from .maps import map_points
 
+    from .maps import check_within
+
     map_points(point["bond"], [point["contact_angle"]],
                (point["volume_min"], point["volume_max"]), tolerance=point["tolerance"],
                curves=(point["curve"],))
     _positive(point, "max_time", allow_none=True)
+    if "within" in point:
+        if point["curve"] != "equal energy":
+            raise ValueError("within (the volumes where both shapes are stable) is an input "
+                             f"of the equal-energy curve only, not of {point['curve']!r}")
+        check_within(point["within"], (point["volume_min"], point["volume_max"]))
 
 
 def map_point(point):
@@ -277,7 +291,7 @@ TASKS = {
     "map": Task("map", map_point, required=("bond", "contact_angle", "curve"),
                 defaults={"volume_min": 2.0, "volume_max": 1000.0, "tolerance": 0.02,
                           "max_time": None},
-                unkeyed=("max_time",), check=_check_map),
+                optional=("within",), unkeyed=("max_time",), check=_check_map),
     "sleep": Task("sleep", sleep_point, required=("index",),
                   defaults={"seconds": 0.1, "fail": False}, unkeyed=("seconds",),
                   check=_check_sleep),

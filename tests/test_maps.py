@@ -4,6 +4,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 import clam3d
 from fits import maps
@@ -136,3 +137,88 @@ def test_a_map_point_counts_the_solves_it_made(monkeypatch):
     effort = effort.set_index("curve")
     assert effort.loc["clamshell limit", "solves"] == 2
     assert math.isnan(effort.loc["barrel limit", "solves"])  # unknown, not 0
+
+
+def test_the_equal_energy_search_is_held_to_where_both_shapes_are_stable(monkeypatch):
+    # a stand-in difference E_c - E_b with sign changes at V_R 10 (inside the band where
+    # both are stable) and at 300 (outside it, where only one shape is stable)
+    asked = []
+
+    def difference(volume, theta, bond, accuracy):
+        asked.append(volume)
+        return (volume - 10.0) * (volume - 300.0) * 1e-3, 1e-6
+    monkeypatch.setattr(maps, "_difference", difference)
+    band = maps.overlap_windows([(5.0, 60.0), (400.0, 1000.0)], [(2.0, 200.0)])
+    assert band == [(5.0, 60.0)]
+    found = maps.equal_energy(0.0218, 15.0, within=band)
+    assert len(found) == 1 and abs(found[0].volume - 10.0) <= found[0].uncertainty + 0.2
+    assert all(5.0 <= v <= 60.0 for v in asked)
+    everywhere = maps.equal_energy(0.0218, 15.0)
+    assert sorted(round(c.volume) for c in everywhere) == [10, 300]
+    asked.clear()
+    assert maps.equal_energy(0.0218, 15.0, within=[]) == [] and not asked
+
+
+def test_an_equal_energy_point_without_a_band_makes_no_solve():
+    point = {"bond": 0.0218, "contact_angle": 45.0, "curve": "equal energy",
+             "volume_min": 2.0, "volume_max": 1000.0, "tolerance": 0.02, "max_time": None,
+             "within": []}
+    out = maps.map_point(point)
+    assert out["solves"] == 0 and out["crossings"] == [] and out["status"] == "ok"
+    assert "no volume where both shapes are stable" in out["reason"]
+
+
+def test_limit_points_keep_the_identity_they_were_stored_under():
+    # the committed Bo 0.0218 map's rows are found by the points map_points makes today, and
+    # an equal-energy point with its band is a point of its own
+    import os
+
+    import fits
+    from fits.store import point_key
+    from fits.tasks import TASKS
+
+    store = os.path.join(os.path.dirname(__file__), "..", "docs", "maps", "map-bo0.0218.sqlite")
+    stored = set(fits.load(store, task="map")["key"])
+    task = TASKS["map"]
+    points = maps.map_points(0.0218, range(5, 90, 10), max_time=900.0)
+    keys = [point_key(task.name, task.prepare(p), task.unkeyed) for p in points]
+    assert len(keys) == 27 and set(keys) <= stored
+    banded = {**points[2], "within": [[15.9, 44.7]]}
+    assert points[2]["curve"] == "equal energy"
+    assert point_key(task.name, task.prepare(banded), task.unkeyed) not in stored
+    for bad in ([[44.7, 15.9]], [[1.0, 20.0]], "15:44", [[15.9]]):
+        with pytest.raises(ValueError, match="within"):
+            task.prepare({**points[2], "within": bad})
+    with pytest.raises(ValueError, match="within"):
+        task.prepare({**points[0], "within": [[15.9, 44.7]]})
+
+
+def test_a_map_sweeps_its_limits_then_searches_energies_in_their_overlap(monkeypatch, tmp_path):
+    import concurrent.futures
+
+    seen = {}
+
+    def windows(shape, bond, theta, volumes, tolerance, max_time):
+        w = [(10.0, 200.0)] if shape == "barrel" else [(2.0, 50.0)]
+        return [], w, "stand-in"
+
+    def energies(bond, theta, volumes, tolerance, max_time, within=None):
+        seen[theta] = within
+        return [maps.Crossing("equal energy", theta, 20.0, 1.0, "equal energy", "barrel")]
+
+    monkeypatch.setattr(maps, "shape_windows", windows)
+    monkeypatch.setattr(maps, "equal_energy", energies)
+    store = str(tmp_path / "map.sqlite")
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        m = maps.morphology_map(0.0218, (15.0, 25.0), store=store, executor=pool,
+                                progress=False)
+    assert seen == {15.0: [[10.0, 50.0]], 25.0: [[10.0, 50.0]]}
+    assert m.regime(15.0, 30.0) == "both (barrel preferred)"
+    assert m.regime(15.0, 5.0) == "clamshell only" and m.regime(15.0, 100.0) == "barrel only"
+    assert set(m.effort_frame()["curve"]) == set(maps.CURVES)
+    # a rerun finds every point stored: nothing is computed again
+    seen.clear()
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        again = maps.morphology_map(0.0218, (15.0, 25.0), store=store, executor=pool,
+                                    progress=False)
+    assert seen == {} and again.to_frame().equals(m.to_frame())
