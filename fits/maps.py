@@ -19,8 +19,9 @@ For each contact angle the map locates (DESIGN.md section 4, the seed's Figs. 3,
   cost 1456 s of the map's 7858 before).
 
 Every curve may be crossed more than once as V_R grows (re-entrance): a window is searched
-from every stable start on a grid of volumes that no earlier window covers, and the energy
-difference is sampled over the whole range. Between the curves, at each volume, the regime is
+from every stable start on a grid of volumes that no earlier window covers (upwards one
+stretch of the grid at a time, each from its own start and at its resolution), and the
+energy difference is sampled over each band where both shapes are stable. Between the curves, at each volume, the regime is
 "barrel only", "clamshell only", "both (barrel preferred)", "both (clamshell preferred)" or
 "none" (no stable state: past detachment, or neither shape stable). Where a shape's window
 could not be bounded (a failed end, a start that did not converge), the map does not claim
@@ -169,37 +170,73 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
                             "the barrel's roll-up (barrel.rollup_volume)")
         return ([crossing] if v > lo else []), [(max(lo, v), hi)], "exact at Bo = 0"
     t0 = time.perf_counter()
+
+    def left():
+        return max(60.0, max_time - (time.perf_counter() - t0))
+
+    starts = [float(v) for v in _grid(lo, hi, START_GRID)[1:-1]]
     crossings, windows, tried = [], [], []
-    for start in _grid(lo, hi, START_GRID)[1:-1]:
+    for i, start in enumerate(starts):
         if any(a <= start <= b for a, b in windows) or time.perf_counter() - t0 > max_time:
             continue
         tried.append(start)
         if not _is_stable(start, theta, bond, shape):
             continue
-        window = [lo, hi]
-        for direction, bound in ((-1, lo), (+1, hi)):
-            lim = clam3d.limit(_scene(start, theta, bond, shape), "volume", direction,
-                               to=bound, tolerance=tolerance,
-                               max_time=max(60.0, max_time - (time.perf_counter() - t0)))
-            if lim.kind == "none":
-                continue
-            side = "above" if direction < 0 else "below"
-            if lim.kind == "failed" or not math.isfinite(lim.value):
-                # the window is known only as far as the branch got: its end is not claimed
-                reached = _reached(lim, start)
-                crossings.append(Crossing(curve, theta, math.nan, math.nan, "failed", side,
-                                          f"stable as far as V_R = {reached:.6g}, where the "
-                                          f"branch stopped: {lim.reason}"))
-                window[0 if direction < 0 else 1] = reached
-                continue
-            crossings.append(Crossing(curve, theta, lim.value, lim.uncertainty, lim.kind,
-                                      side, lim.reason))
-            window[0 if direction < 0 else 1] = lim.value
-        windows.append(tuple(window))
+        bottom = _window_end(shape, bond, theta, start, -1, lo, tolerance, left(), crossings)
+        top = _climb(shape, bond, theta, starts, i, hi, tolerance, left, crossings, tried)
+        windows.append((bottom, top))
     note = (f"stable windows {[(round(a, 4), round(b, 4)) for a, b in windows]} from starts "
             f"{[round(s, 3) for s in tried]}" if windows else
             f"no stable {shape} among the starts V_R = {[round(s, 3) for s in tried]}")
     return sorted(crossings, key=lambda c: (math.isnan(c.volume), c.volume)), windows, note
+
+
+def _window_end(shape, bond, theta, start, direction, bound, tolerance, max_time, crossings):
+    """Follow the shape's branch from ``start`` towards ``bound`` (clam3d.limit): the volume
+    its stable window reaches that way (``bound`` when no end comes first; where the branch
+    failed, as far as it converged). The end found is appended to ``crossings``."""
+    import clam3d
+
+    curve = f"{shape} limit"
+    lim = clam3d.limit(_scene(start, theta, bond, shape), "volume", direction, to=bound,
+                       tolerance=tolerance, max_time=max_time)
+    if lim.kind == "none":
+        return float(bound)
+    side = "above" if direction < 0 else "below"
+    if lim.kind == "failed" or not math.isfinite(lim.value):
+        # the window is known only as far as the branch got: its end is not claimed
+        reached = _reached(lim, start)
+        crossings.append(Crossing(curve, theta, math.nan, math.nan, "failed", side,
+                                  f"stable as far as V_R = {reached:.6g}, where the branch "
+                                  f"stopped: {lim.reason}"))
+        return reached
+    crossings.append(Crossing(curve, theta, lim.value, lim.uncertainty, lim.kind, side,
+                              lim.reason))
+    return float(lim.value)
+
+
+def _climb(shape, bond, theta, starts, i, hi, tolerance, left, crossings, tried):
+    """The upper end of the window holding ``starts[i]``, followed one stretch of the start
+    grid at a time: from each start only as far as the next, which then carries on at its own
+    resolution (clam3d.limit works at the resolution its start needs; a drop 200 times the
+    start's volume on the start's mesh costs ~30 times the triangles: at theta 5 deg,
+    Bo 0.0044 the barrel from V_R 5.6 at h = 0.063 took 27 s a state). Returns the volume the
+    window reaches; its end (or failure) is appended to ``crossings``."""
+    curve = f"{shape} limit"
+    while True:
+        start = starts[i]
+        to = starts[i + 1] if i + 1 < len(starts) else hi
+        reached = _window_end(shape, bond, theta, start, +1, to, tolerance, left(), crossings)
+        if reached < to or to >= hi:
+            return reached
+        i += 1
+        tried.append(to)
+        if not _is_stable(to, theta, bond, shape):
+            crossings.append(Crossing(
+                curve, theta, math.nan, math.nan, "failed", "below",
+                f"stable as far as V_R = {to:.6g}, which the branch from {start:.6g} reached; "
+                f"a fresh start there (accuracy {START_ACCURACY:g}) is not a stable {shape}"))
+            return to
 
 
 def _reached(lim, start):

@@ -10,10 +10,15 @@ import clam3d
 from fits import maps
 
 
-def fake_limit(ends):
-    """A clam3d.limit stand-in: ``ends[direction]`` is (kind, value, branch values)."""
-    def limit(scene, parameter, direction, **kwargs):
+def fake_limit(ends, calls=None):
+    """A clam3d.limit stand-in: ``ends[direction]`` is (kind, value, branch values); an end
+    past ``to`` is not reached ("none"), as clam3d.limit's branch stops at ``to``."""
+    def limit(scene, parameter, direction, to, **kwargs):
+        if calls is not None:
+            calls.append((scene.volume, direction, to))
         kind, value, values = ends[direction]
+        if math.isfinite(value) and direction * (value - to) > 0:
+            kind, value = "none", math.nan
         return SimpleNamespace(kind=kind, value=value, uncertainty=0.01 * value,
                                reason=f"stand-in {kind}",
                                branch=SimpleNamespace(values=tuple(values)))
@@ -21,14 +26,19 @@ def fake_limit(ends):
 
 
 def test_a_failed_end_claims_the_window_only_as_far_as_its_branch_got(monkeypatch):
-    # the barrel is stable at one start of the default grid (V_R 15.9); its branch stopped
-    # converging at 13.76 going down (a numerical failure, no end located) and folds at 191.5
-    monkeypatch.setattr(maps, "_is_stable", lambda volume, *a: 10.0 < volume < 20.0)
+    # the barrel is stable from the start of the default grid at V_R 15.9 on; its branch
+    # stopped converging at 13.76 going down (a numerical failure, no end located) and folds
+    # at 191.5; upwards it is followed from each start of the grid to the next
+    monkeypatch.setattr(maps, "_is_stable", lambda volume, *a: 10.0 < volume < 191.5)
+    calls = []
     monkeypatch.setattr(clam3d, "limit", fake_limit({
         -1: ("failed", math.nan, (15.9, 14.3, 13.76)),
-        +1: ("fold", 191.5, (15.9, 100.0, 191.0))}))
+        +1: ("fold", 191.5, (15.9, 100.0, 191.0))}, calls))
     crossings, windows, _ = maps.shape_windows("barrel", 0.0218, 15.0)
     assert windows[0] == (13.76, 191.5)  # not (2, 191.5): stability below 13.76 is unknown
+    starts = list(maps._grid(2.0, 1000.0, maps.START_GRID)[1:-1])
+    assert [round(c[0], 3) for c in calls] == [round(v, 3) for v in starts[1:2] + starts[1:4]]
+    assert [round(c[2], 3) for c in calls[1:]] == [round(v, 3) for v in starts[2:5]]
     failed = [c for c in crossings if c.kind == "failed"]
     assert len(failed) == 1 and math.isnan(failed[0].volume)
     # first, so that the map point's reason (each crossing's cut at 200 characters) keeps it
@@ -222,3 +232,20 @@ def test_a_map_sweeps_its_limits_then_searches_energies_in_their_overlap(monkeyp
         again = maps.morphology_map(0.0218, (15.0, 25.0), store=store, executor=pool,
                                     progress=False)
     assert seen == {} and again.to_frame().equals(m.to_frame())
+
+
+def test_a_climb_whose_next_start_is_not_stable_claims_only_as_far_as_it_got(monkeypatch):
+    # the branch from V_R 15.9 reaches the next start (44.7) stable, but a fresh start
+    # there is not: the window ends there as a stated failure, not at the fold beyond
+    monkeypatch.setattr(maps, "_is_stable", lambda volume, *a: 10.0 < volume < 20.0)
+    monkeypatch.setattr(clam3d, "limit", fake_limit({-1: ("fold", 12.0, ()),
+                                                     +1: ("fold", 191.5, ())}))
+    crossings, windows, _ = maps.shape_windows("clamshell", 0.0218, 30.0)
+    assert len(windows) == 1 and windows[0][0] == 12.0
+    assert abs(windows[0][1] - 44.721) < 1e-3
+    failed = [c for c in crossings if c.kind == "failed"]
+    assert len(failed) == 1 and "a fresh start there" in failed[0].reason
+    m = maps.MorphologyMap(0.0218, (30.0,), maps.VOLUMES, tuple(crossings),
+                           {("clamshell", 30.0): windows, ("barrel", 30.0): []})
+    assert m.regime(30.0, 30.0) == "clamshell only"
+    assert m.regime(30.0, 100.0) == "undetermined"  # not "none": past 44.7 it is not known
