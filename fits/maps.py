@@ -59,15 +59,18 @@ ENERGY_INSET = 0.02
 
 
 def overlap_windows(a, b):
-    """The intervals where a window of ``a`` and one of ``b`` overlap: [(lo, hi), ...]
-    (both lists of (V_lo, V_hi); intervals of zero width are left out)."""
+    """The volumes where a window of ``a`` and one of ``b`` overlap, as disjoint intervals
+    [(lo, hi), ...] in order (both lists of (V_lo, V_hi), whose windows may overlap each
+    other: two branches of one shape; intervals of zero width are left out)."""
+    pieces = sorted((max(a0, b0), min(a1, b1)) for a0, a1 in a for b0, b1 in b
+                    if min(a1, b1) > max(a0, b0))
     out = []
-    for a0, a1 in a:
-        for b0, b1 in b:
-            lo, hi = max(a0, b0), min(a1, b1)
-            if hi > lo:
-                out.append((float(lo), float(hi)))
-    return sorted(out)
+    for lo, hi in pieces:
+        if out and lo <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], float(hi)))
+        else:
+            out.append((float(lo), float(hi)))
+    return out
 
 
 def check_within(within, volumes):

@@ -160,6 +160,10 @@ def test_the_equal_energy_search_is_held_to_where_both_shapes_are_stable(monkeyp
     monkeypatch.setattr(maps, "_difference", difference)
     band = maps.overlap_windows([(5.0, 60.0), (400.0, 1000.0)], [(2.0, 200.0)])
     assert band == [(5.0, 60.0)]
+    # two branches of one shape overlap (theta 15 deg, Bo 0.0044): one band, searched once
+    assert maps.overlap_windows([(4.79, 6.16), (6.09, 408.0)],
+                                [(2.0, 95.8), (5.6, 121.1)]) == [(4.79, 121.1)]
+    assert maps.overlap_windows([(1.0, 2.0)], [(3.0, 4.0)]) == []
     found = maps.equal_energy(0.0218, 15.0, within=band)
     assert len(found) == 1 and abs(found[0].volume - 10.0) <= found[0].uncertainty + 0.2
     assert all(5.0 <= v <= 60.0 for v in asked)
