@@ -270,7 +270,16 @@ def _difference(volume, theta, bond, accuracy):
 
 
 def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0, within=None):
-    """Volumes where E_barrel = E_clamshell within ``volumes``: list of Crossing.
+    """Volumes where E_barrel = E_clamshell within ``volumes``: list of Crossing
+    (equal_energy_bands without the bands' preferences).
+    """
+    return equal_energy_bands(bond, theta, volumes, tolerance, max_time, within)[0]
+
+
+def equal_energy_bands(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0,
+                       within=None):
+    """Volumes where E_barrel = E_clamshell within ``volumes``, and which shape is lower in
+    a band the line does not cross: (list of Crossing, list of (lo, hi, shape)).
 
     The difference is sampled on ENERGY_GRID log-spaced volumes at a coarse accuracy
     (START_ACCURACY) where both shapes are equilibria, again at ENERGY_ACCURACY where the
@@ -285,7 +294,8 @@ def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0, 
     on its own (ENERGY_GRID volumes, inset by ENERGY_INSET at its ends, where a branch ends)
     and only sign changes inside it count: the line says which shape is preferred where
     both are stable (DESIGN.md section 4). An empty ``within`` is no search at all. None:
-    the whole range.
+    the whole range. A band whose samples all have one sign, each outside its errors, is
+    returned as (its first and last sampled volume, the shape lower there).
     """
     from clam3d.accuracy import COMPARE_SAFETY
 
@@ -303,10 +313,15 @@ def equal_energy(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=1800.0, 
                 # and the coarse samples missed that crossing
                 d = _difference(v, theta, bond, ENERGY_ACCURACY)
             if d is not None:
-                samples.append((v, d[0]))
+                samples.append((v, d[0], d[1]))
         runs.append(samples)
-    pairs = [pair for samples in runs for pair in zip(samples, samples[1:])]
-    return _refine_crossings(pairs, theta, bond, tolerance, max_time, t0)
+    pairs = [((va, da), (vb, db)) for samples in runs
+             for (va, da, _), (vb, db, _) in zip(samples, samples[1:])]
+    preferences = [(samples[0][0], samples[-1][0], "clamshell" if samples[0][1] < 0.0
+                    else "barrel") for samples in runs
+                   if len(samples) >= 2 and all(abs(d) > COMPARE_SAFETY * e for _, d, e in samples)
+                   and len({d > 0.0 for _, d, _ in samples}) == 1]
+    return _refine_crossings(pairs, theta, bond, tolerance, max_time, t0), preferences
 
 
 def _energy_grids(volumes, within):
@@ -377,10 +392,12 @@ def map_point(point):
     volumes = (point["volume_min"], point["volume_max"])
     tolerance = point["tolerance"]
     max_time = point["max_time"] or 1800.0
+    preferences = []
     if curve == "equal energy":
         within = point.get("within")
-        crossings, windows = equal_energy(bond, theta, volumes, tolerance, max_time,
-                                          within=within), []
+        crossings, preferences = equal_energy_bands(bond, theta, volumes, tolerance, max_time,
+                                                    within=within)
+        windows = []
         note = ("" if within is None else
                 f"searched where both shapes are stable, V_R in "
                 f"{[(round(a, 4), round(b, 4)) for a, b in within]}" if within else
@@ -395,11 +412,14 @@ def map_point(point):
     first = found[0] if found else None
     reason = (note + "; " if note else "") + ("; ".join(c.reason[:200] for c in crossings)
                                               or "no crossing in the range")
+    for lo, hi, shape in preferences:
+        reason += f"; the {shape} is lower at every sample in [{lo:.6g}, {hi:.6g}]"
     return {"status": status, "value": first.volume if first else None,
             "uncertainty": first.uncertainty if first else None, "reason": reason,
             "kind": first.kind if first else ("failed" if failed else "none"),
             "crossings": [c.to_dict() for c in crossings],
-            "windows": [list(w) for w in windows], "solves": solve_count() - solves0}
+            "windows": [list(w) for w in windows], "solves": solve_count() - solves0,
+            **({"preferred": [list(p) for p in preferences]} if curve == "equal energy" else {})}
 
 
 @dataclass(frozen=True)
@@ -422,6 +442,9 @@ class MorphologyMap:
     effort : dict
         {(curve, contact_angle): (solves, wall time [s])} of each point as stored (solves
         NaN for a point stored before they were counted).
+    preferences : dict
+        {contact_angle: [(V_lo, V_hi, shape), ...]}: bands where both shapes are stable, the
+        equal-energy line does not cross, and ``shape`` is the lower at every sample.
     """
 
     bond: float
@@ -432,6 +455,7 @@ class MorphologyMap:
     failures: tuple = ()
     wall_time: float = 0.0
     effort: dict = field(default_factory=dict)
+    preferences: dict = field(default_factory=dict)
 
     def effort_frame(self):
         """Per curve: points, solves (sum, NaN unless every point counted them; median per
@@ -485,12 +509,14 @@ class MorphologyMap:
 
     def preferred(self, contact_angle, volume):
         """The shape of lower energy at (theta, V_R), from the equal-energy crossings below
-        the volume (the last one's side), else from the nearest one above."""
+        the volume (the last one's side), else from the nearest one above; with no crossing,
+        from a band of one sign (``preferences``) holding the volume, else "unknown"."""
         eq = sorted((c for c in self.crossings if c.curve == "equal energy"
                      and c.contact_angle == contact_angle and math.isfinite(c.volume)),
                     key=lambda c: c.volume)
         if not eq:
-            return "unknown"
+            return next((shape for lo, hi, shape in self.preferences.get(contact_angle, ())
+                         if lo <= volume <= hi), "unknown")
         below = [c for c in eq if c.volume <= volume]
         if below:
             return below[-1].stable_side
@@ -622,9 +648,11 @@ def _listed(value):
 
 def map_from_frame(frame, bond, contact_angles, volumes, wall_time=0.0):
     """A MorphologyMap from the "map" rows of a fits.load frame."""
-    crossings, windows, failures, effort = [], {}, [], {}
+    crossings, windows, failures, effort, preferences = [], {}, [], {}, {}
     for _, row in frame.iterrows():
         theta = float(row["contact_angle"])
+        for lo, hi, shape in _listed(row.get("preferred")):
+            preferences.setdefault(theta, []).append((float(lo), float(hi), shape))
         solves = row.get("solves")
         effort[(row["curve"], theta)] = (
             float(solves) if solves is not None and solves == solves else math.nan,
@@ -643,4 +671,4 @@ def map_from_frame(frame, bond, contact_angles, volumes, wall_time=0.0):
     crossings.sort(key=lambda c: (c.curve, c.contact_angle, c.volume))
     return MorphologyMap(float(bond), tuple(float(t) for t in contact_angles),
                          tuple(float(v) for v in volumes), tuple(crossings), windows,
-                         tuple(failures), wall_time, effort)
+                         tuple(failures), wall_time, effort, preferences)

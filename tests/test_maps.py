@@ -169,6 +169,11 @@ def test_the_equal_energy_search_is_held_to_where_both_shapes_are_stable(monkeyp
     assert all(5.0 <= v <= 60.0 for v in asked)
     everywhere = maps.equal_energy(0.0218, 15.0)
     assert sorted(round(c.volume) for c in everywhere) == [10, 300]
+    # a band the line does not cross says which shape is lower there
+    crossings, preferences = maps.equal_energy_bands(0.0218, 15.0, within=[(20.0, 200.0)])
+    assert crossings == [] and len(preferences) == 1
+    lo, hi, shape = preferences[0]
+    assert shape == "clamshell" and 20.0 < lo < 21.0 and 190.0 < hi < 200.0  # d < 0 there
     asked.clear()
     assert maps.equal_energy(0.0218, 15.0, within=[]) == [] and not asked
 
@@ -218,10 +223,12 @@ def test_a_map_sweeps_its_limits_then_searches_energies_in_their_overlap(monkeyp
 
     def energies(bond, theta, volumes, tolerance, max_time, within=None):
         seen[theta] = within
-        return [maps.Crossing("equal energy", theta, 20.0, 1.0, "equal energy", "barrel")]
+        if theta == 25.0:  # no crossing: the clamshell lower throughout the band
+            return [], [(10.2, 49.0, "clamshell")]
+        return [maps.Crossing("equal energy", theta, 20.0, 1.0, "equal energy", "barrel")], []
 
     monkeypatch.setattr(maps, "shape_windows", windows)
-    monkeypatch.setattr(maps, "equal_energy", energies)
+    monkeypatch.setattr(maps, "equal_energy_bands", energies)
     store = str(tmp_path / "map.sqlite")
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
         m = maps.morphology_map(0.0218, (15.0, 25.0), store=store, executor=pool,
@@ -229,6 +236,7 @@ def test_a_map_sweeps_its_limits_then_searches_energies_in_their_overlap(monkeyp
     assert seen == {15.0: [[10.0, 50.0]], 25.0: [[10.0, 50.0]]}
     assert m.regime(15.0, 30.0) == "both (barrel preferred)"
     assert m.regime(15.0, 5.0) == "clamshell only" and m.regime(15.0, 100.0) == "barrel only"
+    assert m.regime(25.0, 30.0) == "both (clamshell preferred)"  # from the band's sign
     assert set(m.effort_frame()["curve"]) == set(maps.CURVES)
     # a rerun finds every point stored: nothing is computed again
     seen.clear()
