@@ -349,7 +349,7 @@ def _refine_crossings(pairs, theta, bond, tolerance, max_time, t0):
         if None in ends or ends[0][0] * ends[1][0] > 0.0:
             continue  # the coarse sign change does not survive the finer energies
         (lo, (dlo, elo)), (hi, (dhi, ehi)) = (va, ends[0]), (vb, ends[1])
-        err = max(elo, ehi)
+        err, level = max(elo, ehi), None
         for _ in range(12):
             if hi / lo - 1.0 <= tolerance or time.perf_counter() - t0 > max_time:
                 break
@@ -363,22 +363,38 @@ def _refine_crossings(pairs, theta, bond, tolerance, max_time, t0):
                 break
             err = max(err, d[1])
             if abs(d[0]) <= COMPARE_SAFETY * d[1]:
-                lo = hi = mid  # equal within the errors: here, to the errors' shift
-                dlo, dhi = d[0] - d[1], d[0] + d[1]
+                level = mid  # equal within the errors here: no finer bracket can be trusted
                 break
             if d[0] * dlo > 0.0:
                 lo, dlo = mid, d[0]
             else:
                 hi, dhi = mid, d[0]
-        slope = (dhi - dlo) / (hi - lo) if hi > lo else (dhi - dlo) / (1e-3 * lo)
-        v_eq = lo - dlo / slope if hi > lo else lo
-        shift = COMPARE_SAFETY * err / abs(slope) if slope else math.inf
-        above = "clamshell" if dhi < 0.0 else "barrel"
-        out.append(Crossing("equal energy", theta, v_eq, 0.5 * (hi - lo) + shift,
-                            "equal energy", above,
-                            f"E_clamshell - E_barrel changes sign in [{lo:.6g}, {hi:.6g}] "
-                            f"({dlo:+.3g} to {dhi:+.3g}, errors ~{err:.2g})"))
+        out.append(_crossing(theta, lo, hi, dlo, dhi, err, level))
     return out
+
+
+def _crossing(theta, lo, hi, dlo, dhi, err, level=None):
+    """The equal-energy Crossing of a bracket [lo, hi] with E_c - E_b = dlo, dhi at its ends
+    and errors ~err: the secant's zero, uncertain by half the bracket plus the shift the
+    errors allow, COMPARE_SAFETY err / |slope|. ``level``: a volume inside where the
+    difference was already equal within its errors; the crossing is there, uncertain by that
+    shift alone (the slope from the bracket's ends: a difference within its errors says
+    nothing of the slope)."""
+    from clam3d.accuracy import COMPARE_SAFETY
+
+    slope = (dhi - dlo) / (hi - lo)
+    shift = COMPARE_SAFETY * err / abs(slope) if slope else math.inf
+    if level is None:
+        volume, uncertainty = lo - dlo / slope, 0.5 * (hi - lo) + shift
+        where = f"changes sign in [{lo:.6g}, {hi:.6g}]"
+    else:
+        volume, uncertainty = level, shift
+        where = (f"changes sign in [{lo:.6g}, {hi:.6g}] and is zero within its errors at "
+                 f"{level:.6g}")
+    above = "clamshell" if dhi < 0.0 else "barrel"
+    return Crossing("equal energy", theta, volume, uncertainty, "equal energy", above,
+                    f"E_clamshell - E_barrel {where} ({dlo:+.3g} to {dhi:+.3g}, errors "
+                    f"~{err:.2g})")
 
 
 def map_point(point):

@@ -261,3 +261,16 @@ def test_a_climb_whose_next_start_is_not_stable_claims_only_as_far_as_it_got(mon
                            {("clamshell", 30.0): windows, ("barrel", 30.0): []})
     assert m.regime(30.0, 30.0) == "clamshell only"
     assert m.regime(30.0, 100.0) == "undetermined"  # not "none": past 44.7 it is not known
+
+
+def test_a_crossing_equal_within_its_errors_is_uncertain_by_the_shift_they_allow(monkeypatch):
+    # E_c - E_b = (V - 10) 1e-3 with errors 0.005: equal within the errors over V_R ~ 10 +- 10;
+    # the old answer claimed +- 0.02 there (a slope made up from a bracket of zero width)
+    from clam3d.accuracy import COMPARE_SAFETY
+
+    monkeypatch.setattr(maps, "_difference", lambda v, *a: ((v - 10.0) * 1e-3, 0.005))
+    (found,) = maps.equal_energy(0.0218, 15.0, within=[(5.0, 60.0)])
+    shift = COMPARE_SAFETY * 0.005 / 1e-3
+    assert abs(found.uncertainty - shift) < 0.01 * shift
+    assert abs(found.volume - 10.0) <= found.uncertainty
+    assert "zero within its errors" in found.reason
