@@ -158,7 +158,6 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
         What was found, in words.
     """
     import barrel
-    import clam3d
 
     curve = f"{shape} limit"
     lo, hi = volumes
@@ -225,7 +224,6 @@ def _climb(shape, bond, theta, starts, i, hi, tolerance, left, crossings, tried)
     start's volume on the start's mesh costs ~30 times the triangles: at theta 5 deg,
     Bo 0.0044 the barrel from V_R 5.6 at h = 0.063 took 27 s a state). Returns the volume the
     window reaches; its end (or failure) is appended to ``crossings``."""
-    curve = f"{shape} limit"
     while True:
         start = starts[i]
         to = starts[i + 1] if i + 1 < len(starts) else hi
@@ -235,11 +233,10 @@ def _climb(shape, bond, theta, starts, i, hi, tolerance, left, crossings, tried)
         i += 1
         tried.append(to)
         if not _is_stable(to, theta, bond, shape):
-            crossings.append(Crossing(
-                curve, theta, math.nan, math.nan, "failed", "below",
-                f"stable as far as V_R = {to:.6g}, which the branch from {start:.6g} reached; "
-                f"a fresh start there (accuracy {START_ACCURACY:g}) is not a stable {shape}"))
-            return to
+            # the branch reached it stable, a fresh start there (coarser) is not: the branch
+            # carries on from where it began, at its own resolution (theta 25 deg,
+            # Bo 0.0002: the clamshell from 126 reached 355, a start at 355 was not stable)
+            return _window_end(shape, bond, theta, start, +1, hi, tolerance, left(), crossings)
 
 
 def _reached(lim, start):

@@ -246,21 +246,18 @@ def test_a_map_sweeps_its_limits_then_searches_energies_in_their_overlap(monkeyp
     assert seen == {} and again.to_frame().equals(m.to_frame())
 
 
-def test_a_climb_whose_next_start_is_not_stable_claims_only_as_far_as_it_got(monkeypatch):
-    # the branch from V_R 15.9 reaches the next start (44.7) stable, but a fresh start
-    # there is not: the window ends there as a stated failure, not at the fold beyond
+def test_a_climb_whose_next_start_is_not_stable_carries_on_from_its_own_start(monkeypatch):
+    # the branch from V_R 15.9 reaches the next start (44.7) stable, but a fresh start there
+    # is not (a coarser check): the branch from 15.9 carries on past it to its fold
     monkeypatch.setattr(maps, "_is_stable", lambda volume, *a: 10.0 < volume < 20.0)
+    calls = []
     monkeypatch.setattr(clam3d, "limit", fake_limit({-1: ("fold", 12.0, ()),
-                                                     +1: ("fold", 191.5, ())}))
+                                                     +1: ("fold", 191.5, ())}, calls))
     crossings, windows, _ = maps.shape_windows("clamshell", 0.0218, 30.0)
-    assert len(windows) == 1 and windows[0][0] == 12.0
-    assert abs(windows[0][1] - 44.721) < 1e-3
-    failed = [c for c in crossings if c.kind == "failed"]
-    assert len(failed) == 1 and "a fresh start there" in failed[0].reason
-    m = maps.MorphologyMap(0.0218, (30.0,), maps.VOLUMES, tuple(crossings),
-                           {("clamshell", 30.0): windows, ("barrel", 30.0): []})
-    assert m.regime(30.0, 30.0) == "clamshell only"
-    assert m.regime(30.0, 100.0) == "undetermined"  # not "none": past 44.7 it is not known
+    assert windows == [(12.0, 191.5)]
+    assert [c.kind for c in crossings] == ["fold", "fold"]
+    assert [(round(v, 1), d, round(to, 1)) for v, d, to in calls] == [
+        (15.9, -1, 2.0), (15.9, 1, 44.7), (15.9, 1, 1000.0)]
 
 
 def test_a_crossing_equal_within_its_errors_is_uncertain_by_the_shift_they_allow(monkeypatch):
