@@ -53,6 +53,8 @@ ENERGY_GRID = 7
 ENERGY_ACCURACY = 1e-3
 #: Accuracy of the solves that test a start for stability.
 START_ACCURACY = 1e-2
+#: A barrel under gravity is also started at this multiple of its weightless roll-up volume.
+ROLLUP_START = 1.2
 #: An interval where both shapes are stable is sampled inset from its ends by this fraction
 #: of its log-width (at an end one shape's branch stops: a fold, a loss of stability).
 ENERGY_INSET = 0.02
@@ -176,7 +178,7 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
     def left():
         return max(60.0, max_time - (time.perf_counter() - t0))
 
-    starts = [float(v) for v in _grid(lo, hi, START_GRID)[1:-1]]
+    starts = _starts(shape, theta, lo, hi)
     crossings, windows, tried = [], [], []
     for i, start in enumerate(starts):
         if any(a <= start <= b for a, b in windows) or time.perf_counter() - t0 > max_time:
@@ -191,6 +193,24 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
             f"{[round(s, 3) for s in tried]}" if windows else
             f"no stable {shape} among the starts V_R = {[round(s, 3) for s in tried]}")
     return sorted(crossings, key=lambda c: (math.isnan(c.volume), c.volume)), windows, note
+
+
+def _starts(shape, theta, lo, hi):
+    """Where stable states are looked for: the inner START_GRID volumes of the range, and for
+    a barrel also just above its weightless roll-up (ROLLUP_START x barrel.rollup_volume),
+    where its window begins at small Bo: at theta 65 deg, Bo 0.0002 that window (from ~382)
+    holds no start of the grid (355, then the range's end 1000)."""
+    import barrel
+
+    starts = [float(v) for v in _grid(lo, hi, START_GRID)[1:-1]]
+    if shape == "barrel":
+        try:
+            v = ROLLUP_START * barrel.rollup_volume(theta)
+        except ValueError:
+            v = math.nan
+        if lo < v < hi and all(abs(math.log(v / s)) > 0.05 for s in starts):
+            starts = sorted(starts + [v])
+    return starts
 
 
 def _window_end(shape, bond, theta, start, direction, bound, tolerance, max_time, crossings):

@@ -271,3 +271,15 @@ def test_a_crossing_equal_within_its_errors_is_uncertain_by_the_shift_they_allow
     assert abs(found.uncertainty - shift) < 0.01 * shift
     assert abs(found.volume - 10.0) <= found.uncertainty
     assert "zero within its errors" in found.reason
+
+
+def test_a_barrel_is_also_started_just_above_its_weightless_rollup():
+    import barrel
+
+    starts = maps._starts("barrel", 65.0, 2.0, 1000.0)
+    grid = list(maps._grid(2.0, 1000.0, maps.START_GRID)[1:-1])
+    extra = sorted(set(starts) - set(grid))
+    assert len(starts) == len(grid) + 1 and starts == sorted(starts)
+    assert extra == [maps.ROLLUP_START * barrel.rollup_volume(65.0)]  # ~458: between 355, 1000
+    assert maps._starts("clamshell", 65.0, 2.0, 1000.0) == grid
+    assert maps._starts("barrel", 85.0, 2.0, 1000.0) == grid  # its roll-up is past the range
