@@ -33,7 +33,6 @@ on local processes or a Dask cluster).
 """
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -334,11 +333,20 @@ def equal_energy_bands(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=18
         runs.append(samples)
     pairs = [((va, da), (vb, db)) for samples in runs
              for (va, da, _), (vb, db, _) in zip(samples, samples[1:])]
-    preferences = [(samples[0][0], samples[-1][0], "clamshell" if samples[0][1] < 0.0
-                    else "barrel") for samples in runs
-                   if len(samples) >= 2 and all(abs(d) > COMPARE_SAFETY * e for _, d, e in samples)
-                   and len({d > 0.0 for _, d, _ in samples}) == 1]
+    preferences = [p for p in map(_one_sign, runs) if p is not None]
     return _refine_crossings(pairs, theta, bond, tolerance, max_time, t0), preferences
+
+
+def _one_sign(samples):
+    """(first volume, last volume, the lower shape) of a band's samples [(V, E_c - E_b, err)]
+    when every one has the same sign outside its errors; else None."""
+    from clam3d.accuracy import COMPARE_SAFETY
+
+    signs = {d > 0.0 for _, d, _ in samples}
+    if len(samples) < 2 or len(signs) != 1 or \
+            any(abs(d) <= COMPARE_SAFETY * e for _, d, e in samples):
+        return None
+    return samples[0][0], samples[-1][0], "barrel" if signs.pop() else "clamshell"
 
 
 def _energy_grids(volumes, within):
@@ -430,12 +438,13 @@ def map_point(point):
         within = point.get("within")
         crossings, preferences = equal_energy_bands(bond, theta, volumes, tolerance, max_time,
                                                     within=within)
-        windows = []
-        note = ("" if within is None else
-                f"searched where both shapes are stable, V_R in "
-                f"{[(round(a, 4), round(b, 4)) for a, b in within]}" if within else
-                "no volume where both shapes are stable (the limit curves' windows do not "
-                "overlap): no equal-energy crossing is looked for")
+        windows, note = [], ""
+        if within:
+            note = (f"searched where both shapes are stable, V_R in "
+                    f"{[(round(a, 4), round(b, 4)) for a, b in within]}")
+        elif within is not None:
+            note = ("no volume where both shapes are stable (the limit curves' windows do "
+                    "not overlap): no equal-energy crossing is looked for")
     else:
         crossings, windows, note = shape_windows(curve.split()[0], bond, theta, volumes,
                                                  tolerance, max_time)
@@ -447,12 +456,14 @@ def map_point(point):
                                               or "no crossing in the range")
     for lo, hi, shape in preferences:
         reason += f"; the {shape} is lower at every sample in [{lo:.6g}, {hi:.6g}]"
-    return {"status": status, "value": first.volume if first else None,
-            "uncertainty": first.uncertainty if first else None, "reason": reason,
-            "kind": first.kind if first else ("failed" if failed else "none"),
-            "crossings": [c.to_dict() for c in crossings],
-            "windows": [list(w) for w in windows], "solves": solve_count() - solves0,
-            **({"preferred": [list(p) for p in preferences]} if curve == "equal energy" else {})}
+    out = {"status": status, "value": first.volume if first else None,
+           "uncertainty": first.uncertainty if first else None, "reason": reason,
+           "kind": first.kind if first else ("failed" if failed else "none"),
+           "crossings": [c.to_dict() for c in crossings],
+           "windows": [list(w) for w in windows], "solves": solve_count() - solves0}
+    if curve == "equal energy":
+        out["preferred"] = [list(p) for p in preferences]
+    return out
 
 
 @dataclass(frozen=True)
@@ -641,7 +652,7 @@ def _swept(points, store, workers, executor, progress, retry_failed):
     from .tasks import TASKS
 
     if not points:
-        return load(store, task="map").iloc[0:0] if os.path.exists(store) else pd.DataFrame()
+        return pd.DataFrame()
     sweep("map", points, store=store, workers=workers, executor=executor, progress=progress,
           retry_failed=retry_failed)
     task = TASKS["map"]
