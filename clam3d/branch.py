@@ -449,8 +449,10 @@ class _Walk:
         reason = (f"no {scene.shape} converged beyond {parameter} = {value:.6g} "
                   f"(last try {target:.6g}: {eq.reason[:200]})")
         if end == "fold":
+            k = fold_mode(self.states, self.values, target - value)
+            which = "lowest" if k == 0 else f"{_ORDINALS[k]} lowest"
             reason = (f"fold: the branch turns back near {parameter} = {value:.6g}: no "
-                      f"equilibrium beyond it, and the lowest eigenvalue falls to zero like "
+                      f"equilibrium beyond it, and the {which} eigenvalue falls to zero like "
                       f"the square root of the distance ({reason})")
         return end, reason, bracket, None
 
@@ -526,19 +528,42 @@ def _end_reason(kind, parameter, value, target, eq):
 
 def _no_solution(states, values, parameter, value, target):
     """('fold' or 'failed', bracket) when no corrector converges past ``value``: a fold when
-    the lowest eigenvalue of the last states falls towards zero (their squares, linear in the
-    parameter near a fold, extrapolate to zero within a few last steps)."""
-    lam = np.array([s.eigenvalues[0] if s.eigenvalues else np.nan for s in states])
-    v = np.array(values)
-    if len(v) >= 3 and np.all(np.isfinite(lam[-3:])) and np.all(lam[-3:] > 0):
-        fit = np.polyfit(v[-3:], lam[-3:] ** 2, 1)
-        if fit[0] != 0.0:
-            zero = -fit[1] / fit[0]
-            span = abs(v[-1] - v[-3])
-            if np.sign(zero - v[-1]) == np.sign(target - value) and \
-                    abs(zero - v[-1]) <= 3.0 * span and lam[-1] < lam[-3]:
-                return "fold", (value, target)
-    return "failed", (value, target)
+    one of the lowest eigenvalues of the last states falls towards zero (fold_mode)."""
+    end = "fold" if fold_mode(states, values, target - value) is not None else "failed"
+    return end, (value, target)
+
+
+#: The lowest eigenvalues searched for a fold's signature (fold_mode). A large pendant drop
+#: has a soft mode that does not take part in the fold: at theta 80 deg, Bo 0.001 the lowest
+#: eigenvalue stays at 8.9e-4 to 8.1e-4 from V_R 9225 to 11262, the last state before the
+#: corrector fails, while the second falls from 3.3e-3 to 1.0e-3 (its square extrapolates to
+#: zero 183 further on); with the lowest alone that fold was called "failed".
+FOLD_MODES = 3
+_ORDINALS = ("first", "second", "third")
+
+
+def fold_mode(states, values, direction):
+    """The index of the eigenvalue (among the lowest FOLD_MODES) that goes to zero like the
+    square root of the distance to a fold ahead of the last state in ``direction`` (the sign
+    of the step), or None: its squares on the last three states, linear in the parameter near
+    a fold, extrapolate to zero within three of their spans, and it fell. Eigenvalues are
+    sorted, so the lowest that does so is the one that reaches zero first."""
+    v = np.array(values[-3:], dtype=float)
+    if len(v) < 3:
+        return None
+    for k in range(FOLD_MODES):
+        lam = np.array([s.eigenvalues[k] if len(s.eigenvalues or ()) > k else np.nan
+                        for s in states[-3:]])
+        if not (np.all(np.isfinite(lam)) and np.all(lam > 0)):
+            continue
+        slope, offset = np.polyfit(v, lam ** 2, 1)
+        if slope == 0.0:
+            continue
+        zero = -offset / slope
+        if np.sign(zero - v[-1]) == np.sign(direction) and \
+                abs(zero - v[-1]) <= 3.0 * abs(v[-1] - v[0]) and lam[-1] < lam[0]:
+            return k
+    return None
 
 
 def pressure_states(branch, count=4, step=None):

@@ -489,6 +489,7 @@ def _locate(scene, parameter, kind, near, tolerance, deadline, max_solves):
     the branch side. Returns a dict of the located end."""
     latest = {"state": near.state, "mesh": near.mesh}
     states = [(near.value, near.state)]
+    mode = _fold_index(near) if kind == "fold" else 0
 
     def evaluate(value):
         eq, mesh = _solve_at(scene, parameter, value, latest["state"], latest["mesh"],
@@ -497,11 +498,12 @@ def _locate(scene, parameter, kind, near, tolerance, deadline, max_solves):
         if side > 0:
             latest.update(state=eq, mesh=mesh)
             states.append((value, eq))
-        return side, _lowest(eq)
+        return side, _eigenvalue(eq, mode)
 
-    history = [(v, _lowest(s)) for v, s in near.history]
-    lam_bad = _lowest(near.past_state) if near.past_state is not None else math.nan
-    found = refine_end(evaluate, kind, near.value, near.past, lowest_good=_lowest(near.state),
+    history = [(v, _eigenvalue(s, mode)) for v, s in near.history]
+    lam_bad = _eigenvalue(near.past_state, mode) if near.past_state is not None else math.nan
+    found = refine_end(evaluate, kind, near.value, near.past,
+                       lowest_good=_eigenvalue(near.state, mode),
                        lowest_bad=lam_bad, history=history, tolerance=tolerance,
                        max_evaluations=min(MAX_LOCATE, max_solves), deadline=deadline)
     evidence, branch_like = {}, None
@@ -552,6 +554,20 @@ def _solve_at(scene, parameter, value, state, mesh, sizing):
 
 
 def _lowest(eq):
-    return eq.eigenvalues[0] if eq is not None and eq.eigenvalues else math.nan
+    return _eigenvalue(eq, 0)
+
+
+def _eigenvalue(eq, k):
+    """The k-th lowest eigenvalue of a state (NaN when it has fewer)."""
+    return eq.eigenvalues[k] if eq is not None and len(eq.eigenvalues or ()) > k else math.nan
+
+
+def _fold_index(near):
+    """Which eigenvalue goes to zero at the fold ahead of ``near`` (clam3d.branch.fold_mode;
+    the lowest when no mode shows it): the square-root fit of the fold (locate) is made on it."""
+    values = [v for v, _ in near.history]
+    states = [s for _, s in near.history]
+    mode = br.fold_mode(states, values, near.past - near.value)
+    return 0 if mode is None else mode
 
 

@@ -42,6 +42,25 @@ def test_fold_fit_needs_states_near_the_fold():
     assert math.isnan(fold_from_eigenvalues(lam, 2.0, 2.5))
 
 
+def test_a_fold_is_seen_on_the_mode_that_goes_to_zero_not_only_the_lowest():
+    # theta 80 deg, Bo 0.001 (measured): the lowest eigenvalue is a soft mode that stays
+    # flat; the second falls like sqrt(v* - v). With the lowest alone this read "failed".
+    from types import SimpleNamespace
+
+    from clam3d.branch import _no_solution, fold_mode
+    v_star = 11445.0
+    values = [11050.5, 11170.7, 11231.5, 11262.1]
+    states = [SimpleNamespace(eigenvalues=(8.2e-4 - 1e-8 * (v - 11050.5),
+                                           math.sqrt(5.67e-9 * (v_star - v)), 0.018))
+              for v in values]
+    assert fold_mode(states, values, +1.0) == 1
+    assert _no_solution(states, values, "volume", 11262.1, 11292.7)[0] == "fold"
+    # nothing falls towards zero ahead (the same states followed the other way): no fold
+    assert fold_mode(states, values, -1.0) is None
+    flat = [SimpleNamespace(eigenvalues=(8.2e-4, 3e-3, 0.018)) for _ in values]
+    assert _no_solution(flat, values, "volume", 11262.1, 11292.7)[0] == "failed"
+
+
 def test_crossing_locator_on_a_synthetic_crossing():
     # a transversal crossing at 17.83 with curvature: the secant, safeguarded, converges
     # in far fewer evaluations than bisection (which needs ~13 for 1e-3 of 10)
