@@ -438,11 +438,17 @@ class _Walk:
         if verdict in ("lost stability", "topological change"):
             return (verdict, _end_reason(verdict, parameter, value, target, eq),
                     (value, target), eq)
+        self.retrying = True
+        if upkeep:
+            # the upkeep, not the step, may be what failed: the same step again without it.
+            # Measured: theta 30 deg, Bo 0.001, the pendant branch at steps of 0.27 % ended
+            # at V_R 8366 ("contact line crept") on its first failure, a solve with upkeep;
+            # the same step without upkeep converges in 11 Newton steps, with it it creeps.
+            return None
         # the corrector failed: half the step actually taken (the predictor may have
         # shortened it already)
         self.size = 0.5 * min(self.size, abs(taken) / abs(value) if RELATIVE[parameter]
                               else abs(taken))
-        self.retrying = True
         if self.size >= MIN_STEP_FRACTION * self.first:
             return None
         end, bracket = _no_solution(self.states, self.values, parameter, value, target)

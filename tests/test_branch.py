@@ -61,6 +61,38 @@ def test_a_fold_is_seen_on_the_mode_that_goes_to_zero_not_only_the_lowest():
     assert _no_solution(flat, values, "volume", 11262.1, 11292.7)[0] == "failed"
 
 
+def test_a_step_that_fails_with_upkeep_is_tried_again_without_it(monkeypatch):
+    # theta 30 deg, Bo 0.001 (measured): a branch at small steps ended on its first failed
+    # solve, one with mesh upkeep, which creeps where the same step without upkeep converges
+    from types import SimpleNamespace
+
+    import clam3d.branch as branch
+    tries = []
+
+    def correct(scene, guess, sizing, calibration, upkeep):
+        tries.append(upkeep)
+        return SimpleNamespace(converged=not upkeep, events=(), morphology="clamshell",
+                               eigenvalues=(0.1,), newton_steps=10, vertices=None,
+                               faces=None, reason="stand-in")
+
+    monkeypatch.setattr(branch, "_correct", correct)
+    monkeypatch.setattr(branch, "predict", lambda eq, mesh, energy, parameter, delta,
+                        sizing: (None, delta))
+    monkeypatch.setattr(branch, "energy_of", lambda scene: None)
+    monkeypatch.setattr(branch.Mesh, "from_faces", staticmethod(lambda v, f: None))
+    walk = object.__new__(branch._Walk)
+    start = SimpleNamespace(eigenvalues=(0.1,))
+    walk.__dict__.update(scene=clam3d.Scene(100.0, 30.0, bond=0.001, shape="clamshell"),
+                         parameter="volume", to=200.0, first=0.1, size=0.1 / 60.0,
+                         keep_meshes=True, direction=1.0, sizing=None, calibration=math.nan,
+                         mesh=None, value=100.0, current=start, states=[start] * 4,
+                         values=[97.0, 98.0, 99.0, 100.0], tail=[], solves=1, retrying=False)
+    # the fourth state's step carries upkeep; its failure is no reason to end the branch
+    assert walk.step() is None and tries == [True]
+    assert walk.step() is None and tries == [True, False]
+    assert walk.values[-1] > 100.0 and len(walk.states) == 5
+
+
 def test_crossing_locator_on_a_synthetic_crossing():
     # a transversal crossing at 17.83 with curvature: the secant, safeguarded, converges
     # in far fewer evaluations than bisection (which needs ~13 for 1e-3 of 10)
