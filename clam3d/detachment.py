@@ -36,8 +36,8 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
 
     The pendant clamshell is followed up in volume to its fold. Where it has no start (it
     closes round the fiber: small angles at low Bo), the sagging barrel is followed instead:
-    to its own fold, or to where it rolls up into a clamshell, which is followed on. The
-    reason says which route.
+    to its own fold, or to where it rolls up into a clamshell or loses stability, past which
+    the clamshell is followed on. The reason says which route.
 
     Parameters
     ----------
@@ -109,15 +109,23 @@ def _started(lim):
     return lim is not None and lim.branch is not None and bool(lim.branch.states)
 
 
+#: Ends of the sagging barrel past which the liquid is a clamshell, still held: it rolls up
+#: (topological change) or loses stability to a sideways mode. Measured: theta 10 deg,
+#: Bo 0.001, the barrel loses stability at V_R 3748 +- 51, while pendant clamshells hang to
+#: ~2e4 at 20 and 30 deg; that end had been stored as the detachment volume.
+TURNS_CLAMSHELL = ("topological change", "lost stability")
+
+
 def _barrel_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes):
     """The sagging barrel followed up in volume: its fold, or where it rolls up into a
-    clamshell, from which the clamshell is followed on to its fold."""
+    clamshell or loses stability, from where the clamshell is followed on to its fold."""
     barrel_lim = limit(Scene(v0, theta, bond=bo, shape="barrel"), "volume", +1,
                        tolerance=tolerance, edge_length=edge_length, max_solves=max_solves,
                        max_time=left(), min_resolutions=RESOLUTIONS)
     notes.append(f"barrel route: {barrel_lim.kind} at V_R = {barrel_lim.value:.6g}")
-    if barrel_lim.kind != "topological change" or not math.isfinite(barrel_lim.value):
+    if barrel_lim.kind not in TURNS_CLAMSHELL or not math.isfinite(barrel_lim.value):
         return barrel_lim
+    notes.append("past it the liquid is a clamshell, followed on")
     v = barrel_lim.value * (1.0 + 2.0 * tolerance)
     return limit(Scene(v, theta, bond=bo, shape="clamshell"), "volume", +1, tolerance=tolerance,
                  edge_length=edge_length, max_solves=max_solves, max_time=left(),

@@ -193,6 +193,30 @@ def test_detachment_rejects_bad_input(args, match):
         clam3d.detachment_volume_si(4e-4, 30.0, tilt=30.0)
 
 
+def test_a_sagging_barrel_that_loses_stability_is_followed_on_as_a_clamshell(monkeypatch):
+    # theta 10 deg, Bo 0.001 (measured): no pendant clamshell start converged, the barrel
+    # lost stability at 3748 +- 51 and that was stored as the detachment volume
+    import clam3d.detachment as det
+    from clam3d.limits import Limit
+    calls = []
+
+    def stand_in(scene, parameter, direction, **options):
+        calls.append((scene.shape, scene.volume))
+        if scene.shape == "barrel":
+            return Limit(3748.0, 51.0, "lost stability", "volume", 1, "mesh", True, "crossed")
+        if len(calls) == 1:   # the first pendant start: did not converge, no states
+            return Limit(math.nan, math.nan, "failed", "volume", 1, "mesh", False, "stalled")
+        return Limit(20000.0, 80.0, "fold", "volume", 1, "mesh", True, "the fold")
+
+    monkeypatch.setattr(det, "limit", stand_in)
+    monkeypatch.setattr(det, "_start_volumes", lambda v0: [v0])
+    lim = det.detachment_volume(10.0, 0.001)
+    assert (lim.kind, lim.value) == ("fold", 20000.0)
+    assert [c[0] for c in calls] == ["clamshell", "barrel", "clamshell"]
+    assert calls[-1][1] > 3748.0
+    assert "lost stability at V_R = 3748" in lim.reason and "clamshell, followed on" in lim.reason
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("theta", [30.0, 60.0])
 def test_mesh_roll_up_matches_the_exact_limit(theta):
