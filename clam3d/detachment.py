@@ -28,10 +28,15 @@ DETACH_START_MAX = 1000.0
 #: 0.2 put the fold at 591.4, 578.4, 576.35 (order 2.6): two alone would have extrapolated
 #: to 574.1, the third gives 576.35 +- 2.1, beside a uniform h = 0.28 branch's 575.8 +- 0.4.
 RESOLUTIONS = 3
+#: Solves allowed a detachment volume (each branch and its location). From a start at
+#: DETACH_START_MAX to a fold at up to ~1.4e5 (Bo 0.0002) a branch of large drops, whose
+#: states take 10 or more Newton steps and so never earn a longer step, makes ~100 steps:
+#: at theta 30 deg, Bo 0.0002 the earlier 150 ran out on the branch, in 83 s.
+DETACH_SOLVES = 400
 
 
 def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, start=None,
-                      max_solves=150, max_time=1800.0):
+                      max_solves=DETACH_SOLVES, max_time=1800.0):
     """The largest drop a horizontal fiber holds: V_R at the fold of the pendant branch.
 
     The pendant clamshell is followed up in volume to its fold. Where it has no start (it
@@ -53,7 +58,7 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
         V_R at which the pendant branch starts (default DETACH_START x 4 pi / Bo, at most
         DETACH_START_MAX).
     max_solves, max_time : int, float
-        Budgets.
+        Budgets: corrector solves (default DETACH_SOLVES) and wall time [s].
 
     Returns
     -------
