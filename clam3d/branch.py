@@ -65,6 +65,14 @@ STATE_TOL = 1e-8
 #: (Walk.step): warm starts converge in a few Newton steps on the mesh they come with, and
 #: upkeep on every state would double that.
 UPKEEP_EVERY = 4
+#: Parameters whose branches try a step again without upkeep when its solve with upkeep
+#: failed, before halving it. Measured: theta 30 deg, Bo 0.001, the pendant branch at steps
+#: of 0.27 % ended at V_R 8366 ("contact line crept") on its first failure, a solve with
+#: upkeep; the same step without it converges in 11 Newton steps. Not in Bo: the short
+#: continuation of start_state then reaches the sagged barrel at theta 15 deg, Bo 0.0218,
+#: V_R 13 on a mesh whose refinement stalls, and clam3d.solve said "became clamshell" for a
+#: stable barrel (tests/test_robustness.py); halving there keeps the path it had.
+RETRY_WITHOUT_UPKEEP = ("volume",)
 #: |component| of the (unit) gravity direction along the fiber below which it counts as zero.
 AXIS_TOL = 1e-9
 #: A start under gravity that does not converge directly is reached by continuation in Bo
@@ -439,11 +447,8 @@ class _Walk:
             return (verdict, _end_reason(verdict, parameter, value, target, eq),
                     (value, target), eq)
         self.retrying = True
-        if upkeep:
-            # the upkeep, not the step, may be what failed: the same step again without it.
-            # Measured: theta 30 deg, Bo 0.001, the pendant branch at steps of 0.27 % ended
-            # at V_R 8366 ("contact line crept") on its first failure, a solve with upkeep;
-            # the same step without upkeep converges in 11 Newton steps, with it it creeps.
+        if upkeep and parameter in RETRY_WITHOUT_UPKEEP:
+            # the upkeep, not the step, may be what failed: the same step again without it
             return None
         # the corrector failed: half the step actually taken (the predictor may have
         # shortened it already)

@@ -91,6 +91,11 @@ def test_a_step_that_fails_with_upkeep_is_tried_again_without_it(monkeypatch):
     assert walk.step() is None and tries == [True]
     assert walk.step() is None and tries == [True, False]
     assert walk.values[-1] > 100.0 and len(walk.states) == 5
+    # not in Bo (RETRY_WITHOUT_UPKEEP): there the step is halved, here below its minimum
+    walk.__dict__.update(parameter="bond", to=0.01, value=0.001, size=0.2 / 60.0,
+                         first=0.2, states=[start] * 4, values=[7e-4, 8e-4, 9e-4, 1e-3],
+                         retrying=False)
+    assert walk.step()[0] == "failed" and tries == [True, False, True]
 
 
 def test_crossing_locator_on_a_synthetic_crossing():
