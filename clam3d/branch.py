@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .energy import Energy
+from .locate import fold_from_eigenvalues
 from .mesh import Mesh
 from .meshsolve import solve_mesh
 from .newton import displace, factor, frame, reduced_gradient, reduced_hessian
@@ -456,11 +457,10 @@ class _Walk:
                               else abs(taken))
         if self.size >= MIN_STEP_FRACTION * self.first:
             return None
-        end, bracket = _no_solution(self.states, self.values, parameter, value, target)
+        end, bracket, k = _no_solution(self.states, self.values, parameter, value, target)
         reason = (f"no {scene.shape} converged beyond {parameter} = {value:.6g} "
                   f"(last try {target:.6g}: {eq.reason[:200]})")
         if end == "fold":
-            k = fold_mode(self.states, self.values, target - value)
             which = "lowest" if k == 0 else f"{_ORDINALS[k]} lowest"
             reason = (f"fold: the branch turns back near {parameter} = {value:.6g}: no "
                       f"equilibrium beyond it, and the {which} eigenvalue falls to zero like "
@@ -538,10 +538,11 @@ def _end_reason(kind, parameter, value, target, eq):
 
 
 def _no_solution(states, values, parameter, value, target):
-    """('fold' or 'failed', bracket) when no corrector converges past ``value``: a fold when
-    one of the lowest eigenvalues of the last states falls towards zero (fold_mode)."""
-    end = "fold" if fold_mode(states, values, target - value) is not None else "failed"
-    return end, (value, target)
+    """('fold' or 'failed', bracket, the fold's mode or None) when no corrector converges past
+    ``value``: a fold when one of the lowest eigenvalues of the last states falls towards zero
+    (fold_mode)."""
+    mode = fold_mode(states, values, target - value)
+    return ("fold" if mode is not None else "failed"), (value, target), mode
 
 
 #: The lowest eigenvalues searched for a fold's signature (fold_mode). A large pendant drop
@@ -556,23 +557,20 @@ _ORDINALS = ("first", "second", "third")
 def fold_mode(states, values, direction):
     """The index of the eigenvalue (among the lowest FOLD_MODES) that goes to zero like the
     square root of the distance to a fold ahead of the last state in ``direction`` (the sign
-    of the step), or None: its squares on the last three states, linear in the parameter near
-    a fold, extrapolate to zero within three of their spans, and it fell. Eigenvalues are
-    sorted, so the lowest that does so is the one that reaches zero first."""
-    v = np.array(values[-3:], dtype=float)
+    of the step), or None: positive and falling on the last three states, whose squares
+    extrapolate to zero within three of their spans (clam3d.locate.fold_from_eigenvalues).
+    Eigenvalues are sorted, so the lowest that does so is the one that reaches zero first."""
+    v = [float(x) for x in values[-3:]]
     if len(v) < 3:
         return None
     for k in range(FOLD_MODES):
-        lam = np.array([s.eigenvalues[k] if len(s.eigenvalues or ()) > k else np.nan
-                        for s in states[-3:]])
-        if not (np.all(np.isfinite(lam)) and np.all(lam > 0)):
+        lam = [s.eigenvalues[k] if len(s.eigenvalues or ()) > k else math.nan
+               for s in states[-3:]]
+        if not all(x > 0.0 for x in lam) or not lam[-1] < lam[0]:   # NaN fails both
             continue
-        slope, offset = np.polyfit(v, lam ** 2, 1)
-        if slope == 0.0:
-            continue
-        zero = -offset / slope
-        if np.sign(zero - v[-1]) == np.sign(direction) and \
-                abs(zero - v[-1]) <= 3.0 * abs(v[-1] - v[0]) and lam[-1] < lam[0]:
+        zero = fold_from_eigenvalues(list(zip(v, lam)), v[-1], v[-1] + direction, points=3,
+                                     reach=3.0 * abs(v[-1] - v[0]))
+        if math.isfinite(zero):
             return k
     return None
 
