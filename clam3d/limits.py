@@ -23,6 +23,7 @@ fold of the pendant branch, is clam3d.detachment.
 """
 
 import math
+import statistics
 import time
 from dataclasses import dataclass, field
 
@@ -140,7 +141,9 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_leng
     step : float, optional
         The branch's first step (clam3d.branch.follow).
     max_solves, max_time : int, float
-        Budgets over everything.
+        Budgets over everything: the branch, and the levels past the second (whose cost is
+        predicted before one is started, and whose branch stops at the deadline). The
+        second level, without which the end has no uncertainty, runs to its end.
     min_resolutions : int
         2 or 3: with 3 the end is always located at h / 4 too, so that the observed order
         is checked (clam3d.detachment does this: graded pendant meshes at h = 0.8 and 0.4
@@ -271,29 +274,35 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
 #: Resolutions at most (each halving the edge length) at which an end is located: a third
 #: when the first two leave an uncertainty above the tolerance.
 MAX_LIMIT_LEVELS = 3
-#: Cost of a level against the one before it, to decide whether a finer level fits the time
-#: budget: 4 x the triangles, a little more per Newton step (theta 30, Bo 0.0044: the third
-#: level took 150 s after 79 s for the first two).
+#: Least cost of a level against the one before it, to decide whether a finer level fits
+#: the time budget: 4 x the triangles, a little more per Newton step (theta 30, Bo 0.0044:
+#: the third level took 150 s after 79 s for the first two). Where a solve at the finer
+#: level took longer against one at the level before than that (_level_cost), the measured
+#: ratio is used instead.
 LEVEL_COST = 5.0
 
 
 def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solves, solves,
                    min_resolutions=2):
     """The end located on the branch's own meshes, then on them subdivided once, and once
-    more while the uncertainty of the last two exceeds the tolerance and the budget allows.
+    more while the uncertainty of the last two exceeds the tolerance (or fewer than
+    min_resolutions were located) and the budget allows: the next level's cost is predicted
+    from the last one's (_level_cost), and its branch stops at the deadline.
     Returns (the located ends, coarsest first; the solves so far; a note when the tolerance
     was not reached, else "")."""
     near = _near_end(branch)
     located = [_locate(scene, parameter, kind, near, tolerance, deadline,
                        max(4, max_solves - solves))]
     solves += located[0]["solves"]
+    per_solve = [_time_per_solve(near)]
     while True:
-        started = time.perf_counter()
-        finer = _finer(scene, parameter, kind, near.branch, located[-1],
-                       max(4, max_solves - solves))
+        started, solves_before = time.perf_counter(), solves
+        # the second level, without which the end has no uncertainty, runs to its end; a
+        # third stops at the deadline
+        finer, why = _finer(scene, parameter, kind, near.branch, located[-1],
+                            max(4, max_solves - solves),
+                            deadline if len(located) >= 2 else math.inf)
         if finer is None:
-            why = ("no state at the finer resolution to start from (every start tried lies "
-                   "past its end there)")
             if len(located) == 1:    # one resolution only: its discretisation error unknown
                 located.append(dict(located[0], value=math.nan, halfwidth=math.nan,
                                     converged=False, solves=0,
@@ -304,13 +313,15 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
         located.append(_locate(scene, parameter, kind, near, tolerance, deadline,
                                max(4, max_solves - solves)))
         solves += located[-1]["solves"]
+        elapsed = time.perf_counter() - started
+        per_solve.append(elapsed / max(1, solves - solves_before))
         value, uncertainty, _ = _estimate(located)
         within = uncertainty <= tolerance * abs(value)
         if not math.isfinite(uncertainty) or (within and len(located) >= min_resolutions):
             return located, solves, ""
         if len(located) >= MAX_LIMIT_LEVELS:
             why = f"{MAX_LIMIT_LEVELS} resolutions at most"
-        elif (time.perf_counter() + LEVEL_COST * (time.perf_counter() - started) > deadline
+        elif (time.perf_counter() + _level_cost(per_solve) * elapsed > deadline
               or solves >= max_solves):
             why = "a finer resolution would overrun the budget"
         else:
@@ -320,6 +331,25 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
                                      f"asked for (the observed order unchecked): {why}")
         return located, solves, (f"; the uncertainty exceeds the tolerance "
                                  f"({tolerance:.2g} relative): {why}")
+
+
+def _time_per_solve(near):
+    """Median wall time [s] of the solves of the last states on a branch (its tail), NaN when
+    it kept none."""
+    times = [eq.wall_time for _, eq, _ in getattr(near.branch, "tail", ())
+             if math.isfinite(getattr(eq, "wall_time", math.nan))]
+    return statistics.median(times) if times else math.nan
+
+
+def _level_cost(per_solve):
+    """The cost of the next level against the last one: the growth of the time per solve from
+    the level before to the last one, no less than LEVEL_COST (NaN-safe). Measured: theta 40
+    deg, Bo 0.001, h 0.8 -> 0.4 took 0.7 -> 6 s a solve (72 s for the second level), and the
+    third level, started on the old prediction of 5 x 72 s = 360 s, was still running after
+    460 s; the ratio 8.6 predicts 620 s, over the 600 s budget, so it is not started."""
+    if len(per_solve) >= 2 and per_solve[-2] > 0.0 and math.isfinite(per_solve[-2] + per_solve[-1]):
+        return max(LEVEL_COST, per_solve[-1] / per_solve[-2])
+    return LEVEL_COST
 
 
 def _estimate(located):
@@ -417,15 +447,16 @@ REBRACKET_TRIES = 6
 STEP_BACK_TRIES = 3
 
 
-def _finer(scene, parameter, kind, branch, coarse, max_solves):
+def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf):
     """The end on the finer level (meshes subdivided once): a short branch at h / 2 from a
     state behind the coarse end, followed to its own end. The start is the latest state of
     the coarse branch's tail, at least one coarse bracket width behind the end, whose mesh
     subdivided and converged again lies on the stable side (for a fold or a crossing: the
     lowest eigenvalue positive); when the tail holds none, the coarse branch is stepped back
-    from its earliest kept state (widths doubling) for one. Returns the _Near of that end,
-    or None when no start was found (the finer level cannot be located: never the coarse
-    state passed off as a finer one)."""
+    from its earliest kept state (widths doubling) for one. The short branch stops at the
+    deadline. Returns (the _Near of that end, "") or (None, why) when no start was found or
+    the branch ran out of time before its end (the finer level cannot be located: never the
+    coarse state passed off as a finer one)."""
     sizing = branch.sizing.scaled(0.5)
     good, bad = coarse["bracket"]
     width = max(abs(bad - good), 0.01 * abs(good))
@@ -462,15 +493,20 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves):
                     break
             back *= 2.0
     if start is None:
-        return None
+        return None, ("no state at the finer resolution to start from (every start tried "
+                      "lies past its end there)")
     far = bad + toward_end * 4.0 * width
     fine = br.follow(br.with_value(scene, parameter, origin), parameter, far, start=start,
                      step=(width / abs(origin)) if br.RELATIVE[parameter] else width,
-                     max_solves=max(4, max_solves - solves))
+                     max_solves=max(4, max_solves - solves),
+                     max_time=max(0.0, deadline - time.perf_counter()))
+    if fine.reason.startswith("budget exhausted"):
+        return None, f"the finer branch ran out of its budget before its end ({fine.reason})"
     solves += fine.solves - 1
     past = fine.bracket[1] if fine.bracket is not None else far
     return _Near(sizing, fine.values[-1], fine.states[-1], fine.last_mesh, past,
-                 fine.failed_state, list(zip(fine.values, fine.states)), solves, branch=fine)
+                 fine.failed_state, list(zip(fine.values, fine.states)), solves,
+                 branch=fine), ""
 
 
 def _pressure_step(branch, fine_branch):

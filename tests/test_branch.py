@@ -248,8 +248,8 @@ def _fake_levels(monkeypatch, values, halfwidth=0.0):
     def fake_near_end(branch):
         return lim_mod._Near(None, 0.0, None, None, 1.0, None, [], branch=_B())
 
-    def fake_finer(scene, parameter, kind, branch, coarse, max_solves):
-        return lim_mod._Near(None, 0.0, None, None, 1.0, None, [], solves=1, branch=_B())
+    def fake_finer(scene, parameter, kind, branch, coarse, max_solves, deadline):
+        return lim_mod._Near(None, 0.0, None, None, 1.0, None, [], solves=1, branch=_B()), ""
 
     def fake_locate(scene, parameter, kind, near, tolerance, deadline, max_solves):
         k = calls["locate"]
@@ -308,6 +308,49 @@ def test_an_end_within_the_tolerance_but_short_of_the_asked_resolutions_says_tha
     assert "exceeds the tolerance" not in note and "overrun the budget" in note
 
 
+def test_the_next_levels_cost_grows_with_the_time_per_solve():
+    import clam3d.limits as lim_mod
+    # theta 40 deg, Bo 0.001: 0.7 s a solve at h = 0.8, 6 s at h = 0.4; LEVEL_COST the floor
+    assert lim_mod._level_cost([0.7, 6.0]) == pytest.approx(6.0 / 0.7)
+    assert lim_mod._level_cost([1.0, 2.0]) == lim_mod.LEVEL_COST
+    assert lim_mod._level_cost([math.nan, 2.0]) == lim_mod.LEVEL_COST
+
+
+def test_a_third_level_is_not_started_when_its_solves_would_overrun(monkeypatch):
+    # the coarse states took 1 ms a solve, the second level ~17 ms (a 50 ms level of three
+    # solves): 17 x the cost predicts ~0.8 s for a third, past a deadline 0.5 s away, where
+    # LEVEL_COST x 50 ms alone (0.25 s) would have started it. The second level's branch runs
+    # to its end (no deadline), a third's would stop at the deadline.
+    ends = [1000.0 + 1600.0 * h * h for h in (0.8, 0.4, 0.2)]
+    lim_mod, calls = _fake_levels(monkeypatch, ends)
+    state = type("Eq", (), {"wall_time": 1e-3})()
+    tail_branch = type("B", (), {"sizing": None, "tail": ((0.0, state, None),) * 3})()
+    monkeypatch.setattr(lim_mod, "_near_end", lambda branch: lim_mod._Near(
+        None, 0.0, None, None, 1.0, None, [], branch=tail_branch))
+    deadlines = []
+
+    def slow_finer(scene, parameter, kind, branch, coarse, max_solves, deadline):
+        deadlines.append(deadline)
+        time.sleep(0.05)
+        return lim_mod._Near(None, 0.0, None, None, 1.0, None, [], solves=1,
+                             branch=tail_branch), ""
+
+    monkeypatch.setattr(lim_mod, "_finer", slow_finer)
+    located, _, note = lim_mod._locate_levels(None, "volume", "fold", None, 0.01,
+                                              time.perf_counter() + 0.5, 100, 0)
+    assert len(located) == 2 and "overrun the budget" in note, note
+    assert deadlines == [math.inf]
+    # with time for it, the third level runs, its branch held to the deadline
+    lim_mod, _ = _fake_levels(monkeypatch, ends)
+    monkeypatch.setattr(lim_mod, "_near_end", lambda branch: lim_mod._Near(
+        None, 0.0, None, None, 1.0, None, [], branch=tail_branch))
+    monkeypatch.setattr(lim_mod, "_finer", slow_finer)
+    deadlines.clear()
+    deadline = time.perf_counter() + 100.0
+    located, _, _ = lim_mod._locate_levels(None, "volume", "fold", None, 0.01, deadline, 100, 0)
+    assert len(located) == 3 and deadlines == [math.inf, deadline]
+
+
 def test_a_finer_level_without_a_start_is_not_the_coarse_one_again(monkeypatch):
     # stop 17 found the h = 0.2 level of a fold "located" in the h = 0.4 bracket: with no start
     # at the finer resolution the coarse mesh had been re-solved as it was. Now no start means
@@ -323,7 +366,8 @@ def test_a_finer_level_without_a_start_is_not_the_coarse_one_again(monkeypatch):
 
     monkeypatch.setattr(lim_mod, "_near_end", lambda branch: lim_mod._Near(
         _S(), 0.0, None, None, 1.0, None, [], branch=object()))
-    monkeypatch.setattr(lim_mod, "_finer", lambda *a: None)
+    monkeypatch.setattr(lim_mod, "_finer", lambda *a: (None, "no state at the finer "
+                                                           "resolution to start from"))
     located, _, note = lim_mod._locate_levels(None, "volume", "fold", None, 0.01, math.inf,
                                               100, 0)
     assert len(located) == 2 and calls["locate"] == 1 and "not located" in note
