@@ -25,7 +25,7 @@ fold of the pendant branch, is clam3d.detachment.
 import math
 import statistics
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from scipy.optimize import brentq
 
@@ -234,9 +234,8 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
                       BARREL_EDGE_LENGTH)
     else:
         working = lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY).first
-    branch = br.follow(scene, parameter, bound, step=step, edge_length=working,
-                       max_solves=max_solves, max_time=max_time)
-    solves = branch.solves
+    branch, solves = _follow_to_end(scene, parameter, direction, bound, working, step,
+                                    max_solves, max_time)
     if branch.end in ("reached",):
         return Limit(math.nan, 0.0, "none", parameter, direction, "mesh", True,
                      f"no end before {parameter} = {bound:g}: {branch.reason}", branch=branch,
@@ -404,6 +403,109 @@ def _fold_evidence(fine, step):
                                   step=PRESSURE_RETRY * step)
         ok = _fold_confirmed(past, fine["last"])
     return past, ok
+
+
+#: A branch whose corrector failed on its working mesh is followed again on that mesh
+#: subdivided, and again, to no finer than REFOLLOW_FINEST [r]: a coarse mesh may not resolve
+#: what the drop goes through. Measured: theta 10 deg, Bo 0.0218, the pendant branch at h = 0.8 failed
+#: at V_R 652.8 with its wetted length jumping (10.91, 10.33, 9.54, 9.95 on its last four
+#: states) and its lowest eigenvalue at ~0.019, neither a fold's signature nor a fold under
+#: pressure control (the volume there falls back along the stable branch); at h = 0.4 it
+#: fails at 644.67 and pressure control shows the fold (_fold_under_pressure).
+REFOLLOW_FINEST = 0.2
+#: Pressure-controlled states tried from a failed branch's last state, and their step against
+#: the branch's mean pressure step over its last three (_fold_under_pressure). theta 10 deg,
+#: Bo 0.0218, h = 0.4: from the fold at 638.83 (mean step -0.0047) a quarter step gave volumes
+#: 635.30, 632.87, 628.62 with lowest eigenvalues 2.2e-3, 1.7e-4, -1.7e-3: the negative one
+#: only at the third.
+UNDER_PRESSURE_STATES = 4
+UNDER_PRESSURE_STEP = 0.5
+
+
+def _follow_to_end(scene, parameter, direction, bound, working, step, max_solves, max_time):
+    """(branch, solves): the branch followed to its end; where its corrector failed, the end
+    is looked for under pressure control, then on finer meshes (_follow_finer, halving the
+    edge length down to REFOLLOW_FINEST)."""
+    t0 = time.perf_counter()
+    branch = br.follow(scene, parameter, bound, step=step, edge_length=working,
+                       max_solves=max_solves, max_time=max_time)
+    solves = branch.solves
+    pressure = parameter == "volume" and direction > 0
+    notes = []
+    while _corrector_failed(branch):
+        if pressure:
+            branch, solves = _fold_under_pressure(branch, solves)
+        if not _corrector_failed(branch) or 0.5 * branch.sizing.h < REFOLLOW_FINEST * 0.999:
+            break
+        finer = _follow_finer(scene, parameter, bound, branch, step, max_solves - solves,
+                              max_time - (time.perf_counter() - t0))
+        if finer is None:
+            break
+        solves += finer.solves
+        notes.append(f"at h = {branch.sizing.h:.3g} the branch failed "
+                     f"({branch.reason[:200]}); followed again at h = {finer.sizing.h:.3g} "
+                     f"from {parameter} = {finer.values[0]:.6g}")
+        branch = finer
+    if notes:
+        branch = replace(branch, reason="; ".join(notes) + ": " + branch.reason)
+    return branch, solves
+
+
+def _corrector_failed(branch):
+    """The branch ended because its corrector failed (not its budget), with states to go on
+    from."""
+    return (branch.end == "failed" and len(branch.states) >= 2 and branch.last_mesh is not None
+            and not branch.reason.startswith("budget exhausted"))
+
+
+def _follow_finer(scene, parameter, bound, branch, step, max_solves, max_time):
+    """The branch followed again on its meshes subdivided once, from the earliest state of its
+    tail (that mesh subdivided and converged again), or None when that start does not
+    converge on the branch or the budget is spent."""
+    if not branch.tail or max_solves < 4 or max_time <= 0.0:
+        return None
+    value, _, mesh = branch.tail[0]
+    sizing = branch.sizing.scaled(0.5)
+    at = br.with_value(scene, parameter, value)
+    start = solve_mesh(at, edge_length=sizing, initial=subdivide(mesh), tol=br.STATE_TOL,
+                       upkeep=0, max_time=min(br.STATE_TIME, max_time))
+    if br.judge(at, start) != "ok":
+        return None
+    finer = br.follow(at, parameter, bound, step=step, start=start, max_solves=max_solves - 1,
+                      max_time=max(0.0, max_time - start.wall_time))
+    return replace(finer, solves=finer.solves + 1)
+
+
+def _fold_under_pressure(branch, solves):
+    """(branch, solves): a growing branch whose corrector failed without the eigenvalue
+    signature of a fold is continued from its last state under pressure control
+    (UNDER_PRESSURE_STATES states); when the volume
+    falls again there with one more negative eigenvalue (_fold_confirmed), the end was a
+    fold, and the branch says so. Measured: theta 10 deg, Bo 0.0218, h = 0.4, the branch
+    failed at V_R 644.67 with its lowest eigenvalue at 0.0099 (its last three 0.0109,
+    0.0102, 0.0099: no square-root law); under pressure control the next states had V_R
+    644.97 (lowest 0.0096), then 628.51 (-0.0013) and 619.68 (-0.0033). At h = 0.2 the same
+    branch folds at 642.3 with the lowest eigenvalue falling to 0.0043, the signature seen."""
+    if (len(branch.states) < 2 or branch.last_mesh is None
+            or branch.reason.startswith("budget exhausted")):
+        return branch, solves
+    # the mean step of the pressure over the last states (on a coarse mesh the last step
+    # alone may go back; after halvings it may be too short to pass the fold)
+    k = min(4, len(branch.states))
+    step = UNDER_PRESSURE_STEP * (branch.states[-1].pressure
+                                  - branch.states[-k].pressure) / (k - 1)
+    past = br.pressure_states(branch, UNDER_PRESSURE_STATES, step=step)
+    solves += len(past)
+    if not _fold_confirmed(past, branch.states[-1]):
+        seen = ", ".join(f"{p['volume']:.6g}" + ("" if p["converged"] else " (not converged)")
+                         for p in past)
+        return replace(branch, reason=(f"{branch.reason}; under pressure control from its "
+                                       f"last state no fold is seen (volumes {seen})")), solves
+    falls = min(p["volume"] for p in past if p["converged"] and p["lowest"] < 0.0)
+    reason = (f"fold: no equilibrium beyond volume = {branch.values[-1]:.6g} without the "
+              f"eigenvalue signature, but under pressure control from there the volume falls "
+              f"again (to {falls:.6g}) with one more negative eigenvalue ({branch.reason})")
+    return replace(branch, end="fold", reason=reason), solves
 
 
 def _fold_confirmed(past, last):

@@ -430,3 +430,70 @@ def test_a_sagged_start_the_direct_solve_misses_is_reached_by_continuation_in_bo
     again = solve_mesh(scene, edge_length=0.25, initial=Mesh.from_faces(start.vertices,
                                                                         start.faces), upkeep=0)
     assert again.converged and abs(again.energy - start.energy) < 1e-6 * abs(start.energy)
+
+
+def _stand_in_branch(end, reason, pressures, h=0.8, volumes=None):
+    """A clam3d.branch.Branch with stand-in states (pressure, volume; no meshes needed)."""
+    from clam3d.branch import Branch
+    from clam3d.mesh import Sizing
+    volumes = volumes or [600.0 + 10.0 * k for k in range(len(pressures))]
+    states = tuple(type("Eq", (), {"pressure": p, "volume": v})()
+                   for p, v in zip(pressures, volumes))
+    return Branch(clam3d.Scene(volumes[0], 10.0, bond=0.0218, shape="clamshell"), "volume",
+                  tuple(volumes), states, end, reason, (volumes[-1], volumes[-1] + 1.0),
+                  sizing=Sizing(h, 0.5, 2.0), solves=len(volumes), last_mesh=object(),
+                  tail=tuple((v, s, object()) for v, s in zip(volumes, states)))
+
+
+def test_a_failed_branch_that_folds_under_pressure_control_ends_in_a_fold(monkeypatch):
+    # theta 10 deg, Bo 0.0218, h 0.4: the corrector failed at 644.67 without the eigenvalue
+    # signature; under pressure control the volume fell again with a negative eigenvalue
+    import clam3d.limits as lim_mod
+    coarse = _stand_in_branch("failed", "no clamshell converged beyond volume = 630 "
+                              "(newton step limit)", [0.20, 0.19, 0.185, 0.18])
+    steps = []
+
+    def fake_states(branch, count, step=None):
+        steps.append(step)
+        return [{"pressure": 0.18 + step, "volume": 631.0, "converged": True, "lowest": 0.01},
+                {"pressure": 0.18 + 2 * step, "volume": 620.0, "converged": True,
+                 "lowest": -0.002}]
+
+    monkeypatch.setattr(lim_mod.br, "follow", lambda *a, **k: coarse)
+    monkeypatch.setattr(lim_mod.br, "pressure_states", fake_states)
+    monkeypatch.setattr(lim_mod, "_follow_finer", lambda *a: pytest.fail("followed again"))
+    got, solves = lim_mod._follow_to_end(coarse.scene, "volume", +1, 1e4, None, None, 100, 60.0)
+    assert got.end == "fold" and "under pressure control" in got.reason and "620" in got.reason
+    # the pressure falls along the branch: the step goes on down, half the mean of the last
+    # three steps
+    assert steps == [pytest.approx(0.5 * (0.18 - 0.20) / 3)]
+    assert solves == coarse.solves + 2
+
+
+def test_a_failed_branch_is_followed_again_on_a_finer_mesh(monkeypatch):
+    # at h 0.8 the pressure states fall back along the stable branch (volume down, lowest
+    # eigenvalue positive): no fold; the branch is followed again at h 0.4, where it folds
+    import clam3d.limits as lim_mod
+    coarse = _stand_in_branch("failed", "no clamshell converged beyond volume = 652.8 "
+                              "(newton step limit)", [0.20, 0.19, 0.185, 0.18])
+    fine = _stand_in_branch("fold", "fold: the branch turns back near volume = 644.7",
+                            [0.20, 0.19, 0.185, 0.18], h=0.4)
+    monkeypatch.setattr(lim_mod.br, "follow", lambda *a, **k: coarse)
+    monkeypatch.setattr(lim_mod.br, "pressure_states", lambda b, n, step=None: [
+        {"pressure": 0.18, "volume": 620.0, "converged": True, "lowest": 0.02}])
+    monkeypatch.setattr(lim_mod, "_follow_finer", lambda *a: fine)
+    got, solves = lim_mod._follow_to_end(coarse.scene, "volume", +1, 1e4, None, None, 100, 60.0)
+    assert got.end == "fold" and got.sizing.h == 0.4
+    assert got.reason.startswith("at h = 0.8 the branch failed") and "644.7" in got.reason
+    assert solves == coarse.solves + 1 + fine.solves
+
+
+def test_a_branch_out_of_budget_is_not_followed_again(monkeypatch):
+    import clam3d.limits as lim_mod
+    coarse = _stand_in_branch("failed", "budget exhausted (80 solves, 300 s) before volume = "
+                              "1e4", [0.20, 0.19, 0.185, 0.18])
+    monkeypatch.setattr(lim_mod.br, "follow", lambda *a, **k: coarse)
+    monkeypatch.setattr(lim_mod.br, "pressure_states", lambda *a, **k: pytest.fail("pressure"))
+    monkeypatch.setattr(lim_mod, "_follow_finer", lambda *a: pytest.fail("followed again"))
+    got, _ = lim_mod._follow_to_end(coarse.scene, "volume", +1, 1e4, None, None, 100, 60.0)
+    assert got is coarse
