@@ -7,8 +7,8 @@ Solves every case of tests/test_robustness.py's WIDE grid (V_R 5, 300, 3000 x th
 method="mesh", max_time=120)``, as the slow test does, one case at a time, and prints one
 row per case: outcome, morphology returned, residual, wall time and the start of the reason;
 then the counts per outcome and the total wall time. ``--json`` writes every row (the full
-reason and events included) for later comparison; ``--workers N`` solves N (theta, Bo) groups at once. Last,
-the scenes whose barrel and clamshell answers contradict each other (issue 13).
+reason and events included) for later comparison; ``--workers N`` solves N (theta, Bo) groups
+at once. Last, the scenes whose barrel and clamshell answers contradict each other (issue 13).
 """
 
 import argparse
@@ -85,8 +85,8 @@ def main():
     parser.add_argument("--only", nargs="*", default=None,
                         help="cases as 'V,theta,Bo,shape' (default: the whole grid)")
     parser.add_argument("--workers", type=int, default=1,
-                        help="(theta, Bo) groups solved at once, one process each (default 1; the wall "
-                             "times are each case's own)")
+                        help="(theta, Bo) groups solved at once, one process each "
+                             "(default 1; the wall times are each case's own)")
     args = parser.parse_args()
     if args.workers < 1:
         parser.error(f"--workers must be at least 1, got {args.workers}")

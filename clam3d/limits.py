@@ -407,11 +407,12 @@ def _fold_evidence(fine, step):
 
 #: A branch whose corrector failed on its working mesh is followed again on that mesh
 #: subdivided, and again, to no finer than REFOLLOW_FINEST [r]: a coarse mesh may not resolve
-#: what the drop goes through. Measured: theta 10 deg, Bo 0.0218, the pendant branch at h = 0.8 failed
-#: at V_R 652.8 with its wetted length jumping (10.91, 10.33, 9.54, 9.95 on its last four
-#: states) and its lowest eigenvalue at ~0.019, neither a fold's signature nor a fold under
-#: pressure control (the volume there falls back along the stable branch); at h = 0.4 it
-#: fails at 644.67 and pressure control shows the fold (_fold_under_pressure).
+#: what the drop goes through. Measured (clam3d.detachment_volume, theta 10 deg, Bo 0.0218):
+#: at h = 0.8 the pendant branch failed at V_R 649.2, its wetted length jumping from state to
+#: state and its lowest eigenvalue at ~0.019 (pressure control there falls back along the
+#: stable branch); at h = 0.4 it failed at 641.06 (pressure-controlled states there jump to
+#: neighbouring equilibria: volumes 637.0 to 634.8, lowest eigenvalues positive); at h = 0.2
+#: it folds at 641.8 on the square-root law, located at h = 0.2 and 0.1: 634.6 +- 3.0.
 REFOLLOW_FINEST = 0.2
 #: Pressure-controlled states tried from a failed branch's last state, and their step against
 #: the branch's mean pressure step over its last three (_fold_under_pressure). theta 10 deg,
@@ -479,13 +480,13 @@ def _follow_finer(scene, parameter, bound, branch, step, max_solves, max_time):
 def _fold_under_pressure(branch, solves):
     """(branch, solves): a growing branch whose corrector failed without the eigenvalue
     signature of a fold is continued from its last state under pressure control
-    (UNDER_PRESSURE_STATES states); when the volume
-    falls again there with one more negative eigenvalue (_fold_confirmed), the end was a
-    fold, and the branch says so. Measured: theta 10 deg, Bo 0.0218, h = 0.4, the branch
-    failed at V_R 644.67 with its lowest eigenvalue at 0.0099 (its last three 0.0109,
-    0.0102, 0.0099: no square-root law); under pressure control the next states had V_R
-    644.97 (lowest 0.0096), then 628.51 (-0.0013) and 619.68 (-0.0033). At h = 0.2 the same
-    branch folds at 642.3 with the lowest eigenvalue falling to 0.0043, the signature seen."""
+    (UNDER_PRESSURE_STATES states); when the volume falls again there with one more negative
+    eigenvalue (_fold_confirmed), the end was a fold, and the branch says so. Measured:
+    theta 10 deg, Bo 0.0218, h = 0.4 (from V_R 173), the branch failed at V_R 644.67 with its
+    lowest eigenvalue at 0.0099 (its last three 0.0109, 0.0102, 0.0099: no square-root law);
+    under pressure control (a quarter of its last step) the next states had V_R 644.97
+    (lowest 0.0096), then 628.51 (-0.0013) and 619.68 (-0.0033). At h = 0.2 the same branch
+    folds at 642.3 with the lowest eigenvalue falling to 0.0043, the signature seen."""
     if (len(branch.states) < 2 or branch.last_mesh is None
             or branch.reason.startswith("budget exhausted")):
         return branch, solves
