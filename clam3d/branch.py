@@ -361,7 +361,7 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
     end = None
     while end is None:
         if walk.solves >= max_solves or time.perf_counter() - t0 > max_time:
-            end = ("failed", (f"budget exhausted ({walk.solves} solves, "
+            end = ("failed", (f"{BUDGET_EXHAUSTED} ({walk.solves} solves, "
                               f"{time.perf_counter() - t0:.0f} s) before {parameter} = {to:g}"),
                    (walk.value, walk.value), None)
             break
@@ -371,6 +371,15 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
                   bracket, sizing=walk.sizing, solves=walk.solves,
                   wall_time=time.perf_counter() - t0, last_mesh=walk.mesh,
                   failed_state=failed_state, tail=tuple(walk.tail))
+
+
+#: How the reason of a branch that ran out of its solves or time begins (out_of_budget).
+BUDGET_EXHAUSTED = "budget exhausted"
+
+
+def out_of_budget(branch):
+    """The branch ended "failed" because its solves or time ran out, not its corrector."""
+    return branch.end == "failed" and branch.reason.startswith(BUDGET_EXHAUSTED)
 
 
 def start_state(scene, *, edge_length=None, accuracy=1e-3, max_time=STATE_TIME):

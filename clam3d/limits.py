@@ -346,8 +346,9 @@ def _level_cost(per_solve):
     deg, Bo 0.001, h 0.8 -> 0.4 took 0.7 -> 6 s a solve (72 s for the second level), and the
     third level, started on the old prediction of 5 x 72 s = 360 s, was still running after
     460 s; the ratio 8.6 predicts 620 s, over the 600 s budget, so it is not started."""
-    if len(per_solve) >= 2 and per_solve[-2] > 0.0 and math.isfinite(per_solve[-2] + per_solve[-1]):
-        return max(LEVEL_COST, per_solve[-1] / per_solve[-2])
+    before, last = per_solve[-2:] if len(per_solve) >= 2 else (math.nan, math.nan)
+    if before > 0.0 and math.isfinite(before + last):
+        return max(LEVEL_COST, last / before)
     return LEVEL_COST
 
 
@@ -456,7 +457,7 @@ def _corrector_failed(branch):
     """The branch ended because its corrector failed (not its budget), with states to go on
     from."""
     return (branch.end == "failed" and len(branch.states) >= 2 and branch.last_mesh is not None
-            and not branch.reason.startswith("budget exhausted"))
+            and not br.out_of_budget(branch))
 
 
 def _follow_finer(scene, parameter, bound, branch, step, max_solves, max_time):
@@ -468,13 +469,19 @@ def _follow_finer(scene, parameter, bound, branch, step, max_solves, max_time):
     value, _, mesh = branch.tail[0]
     sizing = branch.sizing.scaled(0.5)
     at = br.with_value(scene, parameter, value)
-    start = solve_mesh(at, edge_length=sizing, initial=subdivide(mesh), tol=br.STATE_TOL,
-                       upkeep=0, max_time=min(br.STATE_TIME, max_time))
+    start = _subdivided(at, mesh, sizing, min(br.STATE_TIME, max_time))
     if br.judge(at, start) != "ok":
         return None
     finer = br.follow(at, parameter, bound, step=step, start=start, max_solves=max_solves - 1,
                       max_time=max(0.0, max_time - start.wall_time))
     return replace(finer, solves=finer.solves + 1)
+
+
+def _subdivided(scene, mesh, sizing, max_time=br.STATE_TIME):
+    """A branch state's mesh subdivided once and converged again at ``sizing`` (h / 2): the
+    start of a finer level (_finer) or of a refollow (_follow_finer)."""
+    return solve_mesh(scene, edge_length=sizing, initial=subdivide(mesh), tol=br.STATE_TOL,
+                      upkeep=0, max_time=max_time)
 
 
 def _fold_under_pressure(branch, solves):
@@ -486,10 +493,8 @@ def _fold_under_pressure(branch, solves):
     lowest eigenvalue at 0.0099 (its last three 0.0109, 0.0102, 0.0099: no square-root law);
     under pressure control (a quarter of its last step) the next states had V_R 644.97
     (lowest 0.0096), then 628.51 (-0.0013) and 619.68 (-0.0033). At h = 0.2 the same branch
-    folds at 642.3 with the lowest eigenvalue falling to 0.0043, the signature seen."""
-    if (len(branch.states) < 2 or branch.last_mesh is None
-            or branch.reason.startswith("budget exhausted")):
-        return branch, solves
+    folds at 642.3 with the lowest eigenvalue falling to 0.0043, the signature seen. Called
+    on branches that _corrector_failed accepts."""
     # the mean step of the pressure over the last states (on a coarse mesh the last step
     # alone may go back; after halvings it may be too short to pass the fold)
     k = min(4, len(branch.states))
@@ -567,9 +572,7 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf
     solves, start, origin = 0, None, good
 
     def try_start(value, mesh):
-        eq = solve_mesh(br.with_value(scene, parameter, value), edge_length=sizing,
-                        initial=subdivide(mesh), tol=br.STATE_TOL, upkeep=0,
-                        max_time=br.STATE_TIME)
+        eq = _subdivided(br.with_value(scene, parameter, value), mesh, sizing)
         ok = _side(scene, kind, eq) > 0 and (kind == "topological change" or _lowest(eq) > 0.0)
         return eq if ok else None
 
@@ -603,7 +606,7 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf
                      step=(width / abs(origin)) if br.RELATIVE[parameter] else width,
                      max_solves=max(4, max_solves - solves),
                      max_time=max(0.0, deadline - time.perf_counter()))
-    if fine.reason.startswith("budget exhausted"):
+    if br.out_of_budget(fine):
         return None, f"the finer branch ran out of its budget before its end ({fine.reason})"
     solves += fine.solves - 1
     past = fine.bracket[1] if fine.bracket is not None else far
