@@ -442,6 +442,10 @@ def _follow_to_end(scene, parameter, direction, bound, working, step, max_solves
         finer = _follow_finer(scene, parameter, bound, branch, step, max_solves - solves,
                               max_time - (time.perf_counter() - t0))
         if finer is None:
+            notes.append(f"at h = {branch.sizing.h:.3g} the branch failed; not followed "
+                         f"again at h = {0.5 * branch.sizing.h:.3g}: "
+                         + _why_not_finer(branch, max_solves - solves,
+                                          max_time - (time.perf_counter() - t0)))
             break
         solves += finer.solves
         notes.append(f"at h = {branch.sizing.h:.3g} the branch failed "
@@ -458,6 +462,16 @@ def _corrector_failed(branch):
     from."""
     return (branch.end == "failed" and len(branch.states) >= 2 and branch.last_mesh is not None
             and not br.out_of_budget(branch))
+
+
+def _why_not_finer(branch, max_solves, max_time):
+    """Why _follow_finer gave no finer branch, in words."""
+    if not branch.tail:
+        return "no state of the branch's tail to start from"
+    if max_solves < 4 or max_time <= 0.0:
+        return "the budget is spent"
+    return (f"its start (the state at {branch.tail[0][0]:.6g} on the mesh subdivided) did "
+            "not converge on the branch")
 
 
 def _follow_finer(scene, parameter, bound, branch, step, max_solves, max_time):

@@ -52,6 +52,12 @@ END_TOLERANCE = 0.01
 #: A scene counts as past an end when its parameter lies beyond the end by more than
 #: END_MARGIN times the end's uncertainty (and beyond the last state found on the branch).
 END_MARGIN = 2.0
+#: A fold seen at one resolution only (on the unstable part past a located loss of stability)
+#: counts as before the scene when the scene lies beyond it by more than this fraction: the
+#: located folds moved by 2 to 6 % between h = 0.8 (or 0.52) and their finest level (theta
+#: 10 deg, Bo 0.0218: 649.2 -> 634.6; 90 deg, 0.01: 640.9 -> 622.3; 150 deg, 0.01: 54.85 ->
+#: 51.70).
+UNLOCATED_MARGIN = 0.1
 #: Drops with Bo V_R above HEAVY_FACTOR x 4 pi are checked against their branch's end before
 #: any direct solve: the pendant fold was measured at Bo V_R = 1.02 x 4 pi (Bo 0.0218,
 #: theta 30 deg) and 1.3 x 4 pi (Bo 0.0044).
@@ -326,12 +332,14 @@ def _follow_route(scene, parameter, origin, run, known_end=None):
     branch = br.follow(start_scene, parameter, target, start=start, edge_length=working,
                        max_time=run.left)
     states = len(branch.states)
+    unstable = False
     while branch.end == "lost stability":
         # the branch goes on, unstable: follow it from the first state past the crossing
         value = branch.bracket[1]
         branch = br.follow(br.with_value(scene, parameter, value), parameter, target,
                            start=branch.failed_state, edge_length=working, max_time=run.left)
         states += len(branch.states)
+        unstable = True
         label += f" (lost stability at {value:.6g}, followed on unstable)"
     if branch.end == "reached":
         return _refined(scene, branch, run, f"{label} ({states} states)")
@@ -344,6 +352,8 @@ def _follow_route(scene, parameter, origin, run, known_end=None):
         end = known_end if known_end is not None else _cached_limit(
             scene.shape, scene.contact_angle, scene.bond, scene.volume, parameter, origin)
         past = _past_end(scene, end, parameter)
+        if past is None and unstable:
+            past = _past_unstable_fold(scene, end, branch, parameter)
         if past is not None:
             return past
         return _Answer("failed", f"{label}: {branch.reason}; located, the end ("
@@ -447,6 +457,31 @@ def _past_end(scene, end, parameter):
                    f"drop's {_symbol(parameter)} = {value:.6g}", eq=past,
                    side=_side_of(scene, past), limit=end, last=end.last,
                    events=(f"branch end: {end.reason}",))
+
+
+def _past_unstable_fold(scene, end, branch, parameter):
+    """An "ends" _Answer when the located end is a loss of stability, the branch followed past
+    it on its unstable part folds too (``branch``, at one resolution), and ``scene`` lies
+    clearly beyond both: no state of this shape's branch, stable or not, reaches the scene.
+    The fold, seen at the working resolution only, must lie more than UNLOCATED_MARGIN
+    (relative) before the scene; else None."""
+    if end is None or end.kind != "lost stability" or not math.isfinite(end.value) or \
+            branch.end != "fold" or not branch.values:
+        return None
+    value = br.value_of(scene, parameter)
+    d = end.direction
+    unc = end.uncertainty if math.isfinite(end.uncertainty) else math.inf
+    fold = branch.values[-1]
+    beyond_fold = d * (value - fold) > UNLOCATED_MARGIN * abs(fold)
+    if not (beyond_fold and d * value > d * end.value + END_MARGIN * unc):
+        return None
+    side = "below" if d > 0 else "above"
+    return _Answer("ends", f"the {BRANCH_NAME[scene.shape]} branch loses stability at "
+                   f"{_end_words(end, parameter)} and, followed on its unstable part, folds "
+                   f"near {_symbol(parameter)} = {fold:.6g} (one resolution, "
+                   f"h = {branch.sizing.h:.3g}), both {side} this drop's {_symbol(parameter)} "
+                   f"= {value:.6g}", limit=end, last=end.last,
+                   events=(f"branch end: {end.reason}", f"unstable part: {branch.reason}"))
 
 
 def _symbol(parameter):

@@ -184,3 +184,27 @@ def test_a_sagged_barrel_reached_in_bo_is_refined_from_its_branch_mesh():
     assert eq.outcome == "converged" and eq.morphology == "barrel" and eq.stable is True
     assert "reached by continuation in bond" in eq.reason
     assert eq.estimates.met is True
+
+
+def test_a_branch_that_loses_stability_and_then_folds_ends_before_a_far_scene():
+    # the pendant clamshell at theta 5 deg, Bo 0.1 (measured): stability lost at V_R
+    # 72.2 +- 2.8, its unstable part folds near 81.3; a drop of V_R 3000 lies past both
+    from types import SimpleNamespace as NS
+
+    end = NS(kind="lost stability", value=72.2, uncertainty=2.8, direction=1, last=None,
+             reason="lost stability at volume = 72.2 (test)", branch=None)
+    folded = NS(end="fold", values=[70.0, 81.3], sizing=NS(h=0.52),
+                reason="fold: the branch turns back near volume = 81.3 (test)")
+    scene = Scene(3000.0, 5.0, bond=0.1, shape="clamshell")
+    got = outcomes._past_unstable_fold(scene, end, folded, "volume")
+    assert got.kind == "ends" and "loses stability" in got.text and "81.3" in got.text
+    # a scene between the loss of stability and the unlocated fold, or within
+    # UNLOCATED_MARGIN past that fold, is not claimed
+    for volume in (78.0, 81.3 * (1.0 + 0.5 * outcomes.UNLOCATED_MARGIN)):
+        assert outcomes._past_unstable_fold(scene.with_volume(volume), end, folded,
+                                            "volume") is None
+    # a branch that did not fold past the loss of stability, or an end of another kind
+    assert outcomes._past_unstable_fold(scene, end, NS(**{**vars(folded), "end": "failed"}),
+                                        "volume") is None
+    assert outcomes._past_unstable_fold(scene, NS(**{**vars(end), "kind": "fold"}), folded,
+                                        "volume") is None
