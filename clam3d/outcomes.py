@@ -24,11 +24,13 @@ A drop heavier than HEAVY_FACTOR times the force-balance scale (Bo V_R > HEAVY_F
 is checked against the end of its shape's branch first, so that no direct solve is spent on
 a drop no fiber can hold; the answer still comes from the computed branch.
 
-The branch ends are expensive (1 to 4 minutes each) and do not depend on the volume asked
-for, so they are cached within a process per (shape, contact angle, Bond number).
+The branch ends are expensive (1 to 15 minutes each) and do not depend on the volume asked
+for, so they are cached within a process per (shape, contact angle, Bond number); each is
+computed within what is left of the fallback budget of the scene that asks for it
+(_cached_end), and the fallbacks of one scene, the heavy drop's check included, stay within
+``fallback_time`` (clam3d.limits may finish a resolution it started past it).
 """
 
-import functools
 import math
 import time
 from dataclasses import dataclass, replace
@@ -125,10 +127,11 @@ def solve(scene, accuracy=None, options=None):
     if heavy is not None:
         first = heavy
     else:
+        checked = time.perf_counter() - t0   # the heavy drop's check is part of the budget
         direct = solve_mesh(scene, accuracy=accuracy, **options)
         if direct.converged:
             return direct
-        run.deadline = time.perf_counter() + budget
+        run.deadline = time.perf_counter() + budget - checked
         first = _one_shape(scene, direct, run)
     if first.kind == "equilibrium":
         return _timed(first.eq, t0)
@@ -300,7 +303,7 @@ def _start_volume(bond):
 def _volume_route(scene, run):
     """From a lighter drop (DETACH_START x 4 pi / Bo) in volume: where that branch ends is
     cached; the scene lies beyond the end, or the branch is followed up to it."""
-    end = _volume_end(scene.shape, scene.contact_angle, scene.bond)
+    end = _volume_end(scene.shape, scene.contact_angle, scene.bond, run.left)
     past = _past_end(scene, end, "volume")
     if past is not None:
         return past
@@ -350,7 +353,8 @@ def _follow_route(scene, parameter, origin, run, known_end=None):
                        events=(f"{label}: {branch.reason}",))
     if branch.end == "fold":
         end = known_end if known_end is not None else _cached_limit(
-            scene.shape, scene.contact_angle, scene.bond, scene.volume, parameter, origin)
+            scene.shape, scene.contact_angle, scene.bond, scene.volume, parameter, origin,
+            run.left)
         past = _past_end(scene, end, parameter)
         if past is None and unstable:
             past = _past_unstable_fold(scene, end, branch, parameter)
@@ -393,7 +397,7 @@ def _heavy_end(scene, run):
         return None
     if scene.volume <= _volume_start(scene):
         return None
-    end = _volume_end(scene.shape, scene.contact_angle, scene.bond)
+    end = _volume_end(scene.shape, scene.contact_angle, scene.bond, run.left)
     past = _past_end(scene, end, "volume")
     if past is None:
         return None
@@ -402,35 +406,67 @@ def _heavy_end(scene, run):
                               f"first; {past.text}")
 
 
-@functools.lru_cache(maxsize=64)
-def _volume_end(shape, contact_angle, bond):
+def _volume_end(shape, contact_angle, bond, budget):
     """Where the branch of ``shape`` started at _start_volume ends as V_R grows: for a
     clamshell clam3d.detachment_volume (the pendant drop's fold, through the sagging barrel
-    where the clamshell closes round the fiber), for a barrel clam3d.limits."""
+    where the clamshell closes round the fiber), for a barrel clam3d.limits; within
+    ``budget`` [s] (at most FALLBACK_TIME), cached (_cached_end)."""
     start = _start_volume(bond)
-    if shape == "clamshell":
+    if shape != "clamshell":
+        return _cached_limit(shape, contact_angle, bond, start, "volume", start, budget)
+
+    def compute(seconds):
         try:
             return detachment_volume(contact_angle, bond, tolerance=END_TOLERANCE,
-                                     max_time=FALLBACK_TIME)
+                                     max_time=seconds)
         except ValueError:
             return None
-    return _cached_limit(shape, contact_angle, bond, start, "volume", start)
+
+    return _cached_end(("detachment", contact_angle, bond), budget, compute)
 
 
-@functools.lru_cache(maxsize=64)
-def _cached_limit(shape, contact_angle, bond, volume, parameter, origin):
+def _cached_limit(shape, contact_angle, bond, volume, parameter, origin, budget):
     """clam3d.limits of the branch started at ``origin`` of ``parameter`` (the other values
-    those of the scene), towards the scene's value; None where limit refuses."""
+    those of the scene), towards the scene's value, within ``budget`` [s]; None where limit
+    refuses; cached (_cached_end)."""
     from .scene import Scene
 
     scene = Scene(volume, contact_angle, bond=bond, shape=shape)
     start = br.with_value(scene, parameter, origin)
     direction = 1 if br.value_of(scene, parameter) >= origin else -1
-    try:
-        return limit(start, parameter, direction, tolerance=END_TOLERANCE,
-                     max_time=FALLBACK_TIME)
-    except ValueError:
-        return None
+
+    def compute(seconds):
+        try:
+            return limit(start, parameter, direction, tolerance=END_TOLERANCE,
+                         max_time=seconds)
+        except ValueError:
+            return None
+
+    return _cached_end(("limit", shape, start.volume, contact_angle, bond, parameter,
+                        direction), budget, compute)
+
+
+#: The branch ends computed in this process: key -> (end, the budget it had [s]). An end
+#: does not depend on the scene that asked for it, so every scene of the same (shape,
+#: contact angle, Bond number) shares it; it costs 1 to 15 minutes.
+_ENDS = {}
+#: An end that took at least this fraction of its budget may have been cut short by it.
+BUDGET_USED = 0.9
+
+
+def _cached_end(key, budget, compute):
+    """The end for ``key``: the cached one when it had at least ``budget`` or finished well
+    within its own (so more time would not change it), else compute(seconds) with seconds =
+    min(budget, FALLBACK_TIME), kept for the next scene."""
+    seconds = min(max(budget, 0.0), FALLBACK_TIME)
+    hit = _ENDS.get(key)
+    if hit is not None:
+        end, had = hit
+        if had >= seconds or end is None or end.wall_time < BUDGET_USED * had:
+            return end
+    end = compute(seconds)
+    _ENDS[key] = (end, seconds)
+    return end
 
 
 def _past_end(scene, end, parameter):

@@ -208,3 +208,30 @@ def test_a_branch_that_loses_stability_and_then_folds_ends_before_a_far_scene():
                                         "volume") is None
     assert outcomes._past_unstable_fold(scene, NS(**{**vars(end), "kind": "fold"}), folded,
                                         "volume") is None
+
+
+def test_a_branch_end_is_computed_within_the_budget_asked_and_kept(monkeypatch):
+    # ends are cached per process; one computed with less time than a later scene has, and
+    # that used up its time, is computed again with the more time; one that finished well
+    # within its time is not
+    from types import SimpleNamespace as NS
+
+    monkeypatch.setattr(outcomes, "_ENDS", {})
+    calls = []
+
+    def compute(seconds, took):
+        calls.append(seconds)
+        return NS(wall_time=took * seconds)
+
+    quick = lambda s: compute(s, 0.2)          # noqa: E731
+    cut = lambda s: compute(s, 1.0)            # noqa: E731
+    a = outcomes._cached_end("a", 100.0, quick)
+    assert outcomes._cached_end("a", 400.0, quick) is a and calls == [100.0]
+    b = outcomes._cached_end("b", 100.0, cut)
+    assert outcomes._cached_end("b", 50.0, cut) is b
+    assert outcomes._cached_end("b", 400.0, cut) is not b
+    assert calls == [100.0, 100.0, 400.0]
+    # never more than FALLBACK_TIME, never a negative budget
+    outcomes._cached_end("c", 1e6, quick)
+    outcomes._cached_end("d", -5.0, quick)
+    assert calls[-2:] == [outcomes.FALLBACK_TIME, 0.0]
