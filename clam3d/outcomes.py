@@ -478,7 +478,7 @@ def _past_end(scene, end, parameter):
     value = br.value_of(scene, parameter)
     d = end.direction
     unc = end.uncertainty if math.isfinite(end.uncertainty) else math.inf
-    last = end.branch.values[-1] if end.branch is not None and end.branch.values else end.value
+    last = _last_found(end)
     if not d * value > max(d * end.value + END_MARGIN * unc, d * last):
         return None
     words = _end_words(end, parameter)
@@ -493,6 +493,18 @@ def _past_end(scene, end, parameter):
                    f"drop's {_symbol(parameter)} = {value:.6g}", eq=past,
                    side=_side_of(scene, past), limit=end, last=end.last,
                    events=(f"branch end: {end.reason}",))
+
+
+def _last_found(end):
+    """The farthest parameter value at which an equilibrium was found before ``end`` at its
+    finest resolution (the good side of that level's bracket): a coarser branch goes further
+    (a pendant fold at theta 90 deg, Bo 0.1: 38.92 at h = 0.52, 38.03 at h = 0.13, located at
+    37.97 +- 0.06), and a state found there only is the coarse mesh's."""
+    if end.resolutions:
+        return end.resolutions[-1]["bracket"][0]
+    if end.branch is not None and end.branch.values:
+        return end.branch.values[-1]
+    return end.value
 
 
 def _past_unstable_fold(scene, end, branch, parameter):

@@ -156,6 +156,9 @@ REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/
     (100.0, 20.0, 0.05, "barrel", "became clamshell"),
     # Bo V_R = 30 against a pendant fold at V_R ~ 38 and a barrel that rolls up at ~76 (~6 min)
     (300.0, 90.0, 0.1, "clamshell", "no equilibrium"),
+    # just past that fold (37.97 +- 0.06): the coarse meshes hold it (their fold is at 38.92
+    # at h = 0.52), the finer do not; never "converged" (~9 min)
+    (38.5, 90.0, 0.1, "clamshell", "no equilibrium"),
 ]
 
 
@@ -235,3 +238,25 @@ def test_a_branch_end_is_computed_within_the_budget_asked_and_kept(monkeypatch):
     outcomes._cached_end("c", 1e6, quick)
     outcomes._cached_end("d", -5.0, quick)
     assert calls[-2:] == [outcomes.FALLBACK_TIME, 0.0]
+
+
+def test_a_scene_past_the_located_fold_ends_though_a_coarser_branch_went_further():
+    # the pendant fold at theta 90 deg, Bo 0.1 (measured): 38.92 at h = 0.52, 38.03 at
+    # h = 0.13, located at 37.97 +- 0.06; the working branch (h = 0.52) has states up to
+    # 38.88. A drop of V_R 38.5 is past the end: only the coarse mesh holds it
+    from types import SimpleNamespace as NS
+
+    from clam3d.limits import Limit
+
+    branch = NS(values=(37.7, 38.3, 38.88), failed_state=None)
+    end = Limit(37.97, 0.06, "fold", "volume", 1, "mesh", True, "fold (test)", branch=branch,
+                resolutions=({"edge_length": 0.52, "bracket": (38.88, 38.95)},
+                             {"edge_length": 0.26, "bracket": (38.18, 38.2)},
+                             {"edge_length": 0.13, "bracket": (38.03, 38.04)}))
+    scene = Scene(38.5, 90.0, bond=0.1, shape="clamshell")
+    got = outcomes._past_end(scene, end, "volume")
+    assert got is not None and got.kind == "ends" and "37.97" in got.text
+    # not past it: within END_MARGIN of its uncertainty, or where the finest level found a
+    # state
+    for volume in (38.05, 38.02):
+        assert outcomes._past_end(scene.with_volume(volume), end, "volume") is None
