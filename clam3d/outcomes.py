@@ -12,13 +12,16 @@ when it does not converge, these fallbacks (issue 13), so that a hard case ends 
 2. A direct solve that fails otherwise falls back on continuation (clam3d.branch.follow) from
    an easy state up to the scene's own parameters: in volume from a lighter drop (at
    DETACH_START of the force-balance scale 4 pi / Bo, where clam3d.detachment_volume
-   starts), in Bond number from a nearly weightless drop, in contact angle from a
-   comfortable angle. If the branch reaches the scene, the last state is refined to the
-   accuracy asked for; if it ends first, the end is the answer: a fold or a topological
-   change located by clam3d.limits, with its uncertainty. The drop then goes to the other
-   shape as in 1; when neither shape holds it under gravity, the outcome is
-   "no equilibrium" (the drop falls off) with the end that shows it.
-3. Only what remains is "failed", with its reason and the residual reached.
+   starts; without gravity at LIGHTER x the scene's volume), in Bond number from a nearly
+   weightless drop, in contact angle from a comfortable angle. If the branch reaches the
+   scene, the last state is refined to the accuracy asked for; if it ends first, the end is
+   the answer: a fold or a topological change located by clam3d.limits, with its
+   uncertainty. The drop then goes to the other shape as in 1; when neither shape holds it
+   under gravity, the outcome is "no equilibrium" (the drop falls off) with the end that
+   shows it.
+3. Only what remains is "failed", with its reason and the residual reached. A shape that was
+   not found is "failed" even where the other shape holds the drop (the reason says so, with
+   that shape's energy): not finding a state does not show that it does not exist.
 
 A drop heavier than HEAVY_FACTOR times the force-balance scale (Bo V_R > HEAVY_FACTOR 4 pi)
 is checked against the end of its shape's branch first, so that no direct solve is spent on
@@ -64,6 +67,10 @@ UNLOCATED_MARGIN = 0.1
 #: any direct solve: the pendant fold was measured at Bo V_R = 1.02 x 4 pi (Bo 0.0218,
 #: theta 30 deg) and 1.3 x 4 pi (Bo 0.0044).
 HEAVY_FACTOR = 2.0
+#: Without gravity the volume route starts from LIGHTER x the scene's volume, when that is
+#: at least LIGHTER_MIN [r^3].
+LIGHTER = 0.1
+LIGHTER_MIN = 2.0
 #: The contact-angle route starts from the nearest angle in this range [deg].
 COMFORTABLE_ANGLES = (30.0, 120.0)
 #: A rolled-up state whose liquid centroid lies within this distance of the axis [r] has no
@@ -137,8 +144,9 @@ def solve(scene, accuracy=None, options=None):
         return _timed(first.eq, t0)
     twin = scene.with_shape(_other(scene.shape))
     if first.kind == "failed":
-        # the shape asked for was not found: where the other one holds (a direct solve of
-        # it, no fallbacks of its own), the drop is that; else the failure stands
+        # the shape asked for was not found: a numerical failure, whatever the other shape
+        # does; where the other one holds (a direct solve of it, no fallbacks of its own),
+        # the reason says so
         other = _Answer("failed", "not tried: fallback time budget exhausted")
         if run.left > 0.0:
             eq = run.direct(twin)
@@ -282,6 +290,8 @@ def _routes(scene):
     routes = []
     if scene.bond > 0.0 and scene.volume > _volume_start(scene):
         routes.append(_volume_route)
+    if scene.bond == 0.0 and LIGHTER * scene.volume >= LIGHTER_MIN:
+        routes.append(_lighter_route)
     if scene.bond > 0.0:
         routes.append(_bond_route)
     lo, hi = COMFORTABLE_ANGLES
@@ -308,6 +318,13 @@ def _volume_route(scene, run):
     if past is not None:
         return past
     return _follow_route(scene, "volume", _volume_start(scene), run, end)
+
+
+def _lighter_route(scene, run):
+    """Without gravity, from a drop LIGHTER times the scene's volume (the scene's size is what
+    a cold start finds hard: at theta 90 deg the clamshell of V_R 300 converges from its
+    start in 1 s, that of V_R 3000 does not)."""
+    return _follow_route(scene, "volume", LIGHTER * scene.volume, run)
 
 
 def _bond_route(scene, run):
@@ -554,13 +571,19 @@ def _combine(scene, first, other):
         # an unstable equilibrium of the other shape is not where the drop goes
         other = _Answer("unstable", f"the {twin} found is unstable (lowest eigenvalue "
                         f"{min(other.eq.eigenvalues):.3g})", eq=other.eq, events=other.events)
+    if other.kind == "equilibrium" and first.kind == "failed":
+        # not finding the shape asked for does not show that it does not exist: a failure,
+        # with what the other shape does
+        eq = other.eq
+        return _failed(scene, _Answer(
+            "failed", f"the {shape} was not found (neither its direct solve nor a "
+            f"continuation reached this scene): {first.text}; a stable {twin} holds the drop "
+            f"here (energy {eq.energy:.6g} +- {eq.energy_error:.2g}; solve the scene with "
+            f"shape={twin!r} for it)", eq=first.eq, events=first.events + other.events))
     if other.kind == "equilibrium":
         eq = other.eq
         if first.kind == "turned":
             lead = f"the {shape} {_verb(shape)} into this {twin}"
-        elif first.kind == "failed":
-            lead = (f"the {shape} was not found (neither its direct solve nor a "
-                    f"continuation reached this scene), and a stable {twin} holds the drop here")
         else:
             lead = f"the {shape} does not exist here, the drop is this {twin}"
         return replace(eq, outcome=f"became {twin}", scene=scene,

@@ -53,7 +53,8 @@ DEFAULT = [  # (V_R, theta, Bo, shape)
     (5.0, 150.0, 0.0, "clamshell"),
     (50.0, 30.0, 0.0218, "clamshell"),
     (200.0, 5.0, 0.0, "barrel"),
-    # ends "became clamshell" after a continuation in Bo (25 to 70 s): with the slow cases
+    # the barrel's branch in Bo stops converging at ~0.019 and no route reaches Bo 0.05: a
+    # stated failure, with the stable clamshell in its reason (25 to 70 s): with the slow cases
     pytest.param(100.0, 20.0, 0.05, "barrel", marks=pytest.mark.slow),
 ]
 WIDE = [(v, t, bo, shape) for v in (5.0, 300.0, 3000.0) for t in (5.0, 30.0, 90.0, 150.0)
@@ -119,6 +120,19 @@ def test_a_shape_that_turns_becomes_the_stable_other(small_states):
     assert eq.outcome == "failed" and "unstable" in eq.reason
 
 
+def test_a_shape_not_found_is_failed_though_the_other_holds(small_states):
+    # not finding the barrel is no proof that it does not exist: "failed", the stable
+    # clamshell named in the reason, never "became clamshell"
+    barrel_eq, clam_eq = small_states
+    scene = barrel_eq.scene
+    first = outcomes._Answer("failed", "no route reached this scene (test)", eq=barrel_eq)
+    other = outcomes._Answer("equilibrium", "", eq=clam_eq)
+    eq = outcomes._combine(scene, first, other)
+    check_outcome(eq)
+    assert eq.outcome == "failed" and not eq.converged
+    assert "was not found" in eq.reason and "a stable clamshell holds the drop" in eq.reason
+
+
 def test_a_branch_end_under_gravity_is_no_equilibrium(small_states):
     # a branch that ends (a fold located before the scene) and another shape that does not
     # hold: the drop falls off; the drop on the verge is kept
@@ -151,9 +165,13 @@ REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/
     (300.0, 5.0, 0.01, "barrel", "converged"),
     # ... and the clamshell closes round the fiber into that barrel: the neighbours agree
     (300.0, 5.0, 0.01, "clamshell", "became barrel"),
-    # the sagging barrel's branch in Bo stops at ~0.019 and no route reaches Bo 0.05; a
-    # stable clamshell holds the drop (~70 s on a loaded machine)
-    (100.0, 20.0, 0.05, "barrel", "became clamshell"),
+    # the sagging barrel's branch in Bo stops converging at ~0.019 and no route reaches
+    # Bo 0.05; a stable clamshell holds the drop, which is said, but the barrel was not
+    # found, and that is a failure (~70 s on a loaded machine)
+    (100.0, 20.0, 0.05, "barrel", "failed"),
+    # the barrel's branch in Bo rolls up on the way: the clamshell placed where its liquid
+    # went holds (~9 min on a loaded machine)
+    (5.0, 5.0, 0.01, "barrel", "became clamshell"),
     # Bo V_R = 30 against a pendant fold at V_R ~ 38 and a barrel that rolls up at ~76 (~6 min)
     (300.0, 90.0, 0.1, "clamshell", "no equilibrium"),
     # just past that fold (37.97 +- 0.06): the coarse meshes hold it (their fold is at 38.92
