@@ -439,13 +439,11 @@ def _follow_to_end(scene, parameter, direction, bound, working, step, max_solves
             branch, solves = _fold_under_pressure(branch, solves)
         if not _corrector_failed(branch) or 0.5 * branch.sizing.h < REFOLLOW_FINEST * 0.999:
             break
-        finer = _follow_finer(scene, parameter, bound, branch, step, max_solves - solves,
-                              max_time - (time.perf_counter() - t0))
+        finer, why = _follow_finer(scene, parameter, bound, branch, step, max_solves - solves,
+                                   max_time - (time.perf_counter() - t0))
         if finer is None:
             notes.append(f"at h = {branch.sizing.h:.3g} the branch failed; not followed "
-                         f"again at h = {0.5 * branch.sizing.h:.3g}: "
-                         + _why_not_finer(branch, max_solves - solves,
-                                          max_time - (time.perf_counter() - t0)))
+                         f"again at h = {0.5 * branch.sizing.h:.3g}: {why}")
             break
         solves += finer.solves
         notes.append(f"at h = {branch.sizing.h:.3g} the branch failed "
@@ -464,31 +462,25 @@ def _corrector_failed(branch):
             and not br.out_of_budget(branch))
 
 
-def _why_not_finer(branch, max_solves, max_time):
-    """Why _follow_finer gave no finer branch, in words."""
-    if not branch.tail:
-        return "no state of the branch's tail to start from"
-    if max_solves < 4 or max_time <= 0.0:
-        return "the budget is spent"
-    return (f"its start (the state at {branch.tail[0][0]:.6g} on the mesh subdivided) did "
-            "not converge on the branch")
-
-
 def _follow_finer(scene, parameter, bound, branch, step, max_solves, max_time):
-    """The branch followed again on its meshes subdivided once, from the earliest state of its
-    tail (that mesh subdivided and converged again), or None when that start does not
-    converge on the branch or the budget is spent."""
-    if not branch.tail or max_solves < 4 or max_time <= 0.0:
-        return None
+    """(branch, "") with the branch followed again on its meshes subdivided once, from the
+    earliest state of its tail (that mesh subdivided and converged again), or (None, why)
+    when there is no such start, it does not converge on the branch, or the budget is
+    spent."""
+    if not branch.tail:
+        return None, "no state of the branch's tail to start from"
+    if max_solves < 4 or max_time <= 0.0:
+        return None, "the budget is spent"
     value, _, mesh = branch.tail[0]
     sizing = branch.sizing.scaled(0.5)
     at = br.with_value(scene, parameter, value)
     start = _subdivided(at, mesh, sizing, min(br.STATE_TIME, max_time))
     if br.judge(at, start) != "ok":
-        return None
+        return None, (f"its start (the state at {value:.6g} on the mesh subdivided) did not "
+                      "converge on the branch")
     finer = br.follow(at, parameter, bound, step=step, start=start, max_solves=max_solves - 1,
                       max_time=max(0.0, max_time - start.wall_time))
-    return replace(finer, solves=finer.solves + 1)
+    return replace(finer, solves=finer.solves + 1), ""
 
 
 def _subdivided(scene, mesh, sizing, max_time=br.STATE_TIME):

@@ -431,15 +431,10 @@ def _volume_end(shape, contact_angle, bond, budget):
     start = _start_volume(bond)
     if shape != "clamshell":
         return _cached_limit(shape, contact_angle, bond, start, "volume", start, budget)
-
-    def compute(seconds):
-        try:
-            return detachment_volume(contact_angle, bond, tolerance=END_TOLERANCE,
-                                     max_time=seconds)
-        except ValueError:
-            return None
-
-    return _cached_end(("detachment", contact_angle, bond), budget, compute)
+    return _cached_end(("detachment", contact_angle, bond), budget,
+                       lambda seconds: detachment_volume(contact_angle, bond,
+                                                         tolerance=END_TOLERANCE,
+                                                         max_time=seconds))
 
 
 def _cached_limit(shape, contact_angle, bond, volume, parameter, origin, budget):
@@ -451,16 +446,10 @@ def _cached_limit(shape, contact_angle, bond, volume, parameter, origin, budget)
     scene = Scene(volume, contact_angle, bond=bond, shape=shape)
     start = br.with_value(scene, parameter, origin)
     direction = 1 if br.value_of(scene, parameter) >= origin else -1
-
-    def compute(seconds):
-        try:
-            return limit(start, parameter, direction, tolerance=END_TOLERANCE,
-                         max_time=seconds)
-        except ValueError:
-            return None
-
     return _cached_end(("limit", shape, start.volume, contact_angle, bond, parameter,
-                        direction), budget, compute)
+                        direction), budget,
+                       lambda seconds: limit(start, parameter, direction,
+                                             tolerance=END_TOLERANCE, max_time=seconds))
 
 
 #: The branch ends computed in this process: key -> (end, the budget it had [s]). An end
@@ -474,14 +463,18 @@ BUDGET_USED = 0.9
 def _cached_end(key, budget, compute):
     """The end for ``key``: the cached one when it had at least ``budget`` or finished well
     within its own (so more time would not change it), else compute(seconds) with seconds =
-    min(budget, FALLBACK_TIME), kept for the next scene."""
+    min(budget, FALLBACK_TIME), kept for the next scene; None where compute refuses the
+    scene (ValueError)."""
     seconds = min(max(budget, 0.0), FALLBACK_TIME)
     hit = _ENDS.get(key)
     if hit is not None:
         end, had = hit
         if had >= seconds or end is None or end.wall_time < BUDGET_USED * had:
             return end
-    end = compute(seconds)
+    try:
+        end = compute(seconds)
+    except ValueError:
+        end = None
     _ENDS[key] = (end, seconds)
     return end
 
@@ -494,9 +487,7 @@ def _past_end(scene, end, parameter):
         return None
     value = br.value_of(scene, parameter)
     d = end.direction
-    unc = end.uncertainty if math.isfinite(end.uncertainty) else math.inf
-    last = _last_found(end)
-    if not d * value > max(d * end.value + END_MARGIN * unc, d * last):
+    if not (_beyond_end(value, end) and d * value > d * _last_found(end)):
         return None
     words = _end_words(end, parameter)
     if end.kind == "fold":
@@ -510,6 +501,13 @@ def _past_end(scene, end, parameter):
                    f"drop's {_symbol(parameter)} = {value:.6g}", eq=past,
                    side=_side_of(scene, past), limit=end, last=end.last,
                    events=(f"branch end: {end.reason}",))
+
+
+def _beyond_end(value, end):
+    """``value`` lies past the located ``end`` by more than END_MARGIN times its uncertainty
+    (never, for an end without one)."""
+    unc = end.uncertainty if math.isfinite(end.uncertainty) else math.inf
+    return end.direction * value > end.direction * end.value + END_MARGIN * unc
 
 
 def _last_found(end):
@@ -535,10 +533,8 @@ def _past_unstable_fold(scene, end, branch, parameter):
         return None
     value = br.value_of(scene, parameter)
     d = end.direction
-    unc = end.uncertainty if math.isfinite(end.uncertainty) else math.inf
     fold = branch.values[-1]
-    beyond_fold = d * (value - fold) > UNLOCATED_MARGIN * abs(fold)
-    if not (beyond_fold and d * value > d * end.value + END_MARGIN * unc):
+    if not (_beyond_end(value, end) and d * (value - fold) > UNLOCATED_MARGIN * abs(fold)):
         return None
     side = "below" if d > 0 else "above"
     return _Answer("ends", f"the {BRANCH_NAME[scene.shape]} branch loses stability at "

@@ -481,7 +481,7 @@ def test_a_failed_branch_is_followed_again_on_a_finer_mesh(monkeypatch):
     monkeypatch.setattr(lim_mod.br, "follow", lambda *a, **k: coarse)
     monkeypatch.setattr(lim_mod.br, "pressure_states", lambda b, n, step=None: [
         {"pressure": 0.18, "volume": 620.0, "converged": True, "lowest": 0.02}])
-    monkeypatch.setattr(lim_mod, "_follow_finer", lambda *a: fine)
+    monkeypatch.setattr(lim_mod, "_follow_finer", lambda *a: (fine, ""))
     got, solves = lim_mod._follow_to_end(coarse.scene, "volume", +1, 1e4, None, None, 100, 60.0)
     assert got.end == "fold" and got.sizing.h == 0.4
     assert got.reason.startswith("at h = 0.8 the branch failed") and "644.7" in got.reason
