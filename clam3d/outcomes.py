@@ -18,7 +18,8 @@ when it does not converge, these fallbacks (issue 13), so that a hard case ends 
    the answer: a fold or a topological change located by clam3d.limits, with its
    uncertainty. The drop then goes to the other shape as in 1; when neither shape holds it
    under gravity, the outcome is "no equilibrium" (the drop falls off) with the end that
-   shows it.
+   shows it. A branch that folds before the scene is "no equilibrium" even when the other
+   shape could not be solved (past a fold the drop falls off its branch; _folds_before).
 3. Only what remains is "failed", with its reason and the residual reached. A shape that was
    not found is "failed" even where the other shape holds the drop (the reason says so, with
    that shape's energy): not finding a state does not show that it does not exist.
@@ -586,7 +587,7 @@ def _combine(scene, first, other):
                        reason=f"{lead}: {first.text}; the {twin}: {eq.reason}",
                        events=first.events + other.events)
     ends = [a for a in (first, other) if a.kind == "ends"]
-    if ends and scene.bond > 0.0 and other.kind != "failed":
+    if ends and scene.bond > 0.0 and (other.kind != "failed" or _folds_before(first)):
         return _no_equilibrium(scene, first, other, ends[0])
     if first.kind == "turned" and other.kind in ("turned", "unstable"):
         text = (f"neither shape holds: {first.text}, and the {twin} placed where the liquid "
@@ -598,10 +599,22 @@ def _combine(scene, first, other):
     return _failed(scene, _Answer("failed", text, eq=base, events=first.events + other.events))
 
 
+def _folds_before(answer):
+    """True when ``answer`` is its shape's branch folding before the scene (a located fold,
+    not a loss of stability): past a fold no state of that branch exists, and the drop falls
+    off it (the pendant drop detaches, DESIGN.md section 4) whatever the other shape does, so
+    the answer does not wait on the other shape's solve. A branch that only loses stability
+    leaves the drop free to go elsewhere: that answer needs the other shape."""
+    return answer.kind == "ends" and getattr(answer.limit, "kind", None) == "fold"
+
+
 def _no_equilibrium(scene, first, other, end):
     """No equilibrium: the drop falls off. NaN geometry, the located end in ``reason``."""
     nan = math.nan
-    parts = [first.text, f"the {_other(scene.shape)}: {other.text}"]
+    twin = _other(scene.shape)
+    parts = [first.text, f"the {twin}: {other.text}" if other.kind != "failed" else
+             f"the {twin} (another state of this drop, not what the falling {scene.shape} "
+             f"becomes) was not resolved: {other.text}"]
     reason = "no equilibrium: " + "; ".join(parts)
     lim = end.limit
     return Equilibrium(

@@ -6,6 +6,7 @@ Never NaN in a state returned, never a vertex inside the fiber, never a silently
 """
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -150,6 +151,29 @@ def test_a_branch_end_under_gravity_is_no_equilibrium(small_states):
     assert eq.outcome == "failed"
 
 
+def test_a_located_fold_is_no_equilibrium_though_the_other_shape_failed(small_states):
+    # past its branch's located fold the clamshell falls off, whatever the barrel does: a
+    # barrel that could not be solved does not make the answer "failed"; a branch that only
+    # lost stability does (the drop may go to the barrel, which was not resolved)
+    barrel_eq, clam_eq = small_states
+    scene = Scene(500.0, 90.0, bond=0.1, shape="clamshell")
+    fold = SimpleNamespace(kind="fold", value=100.0, uncertainty=0.5)
+    lost = SimpleNamespace(kind="lost stability", value=100.0, uncertainty=0.5)
+    other = outcomes._Answer("failed", "its direct solve found no stable state (test)",
+                             eq=barrel_eq)
+    end = outcomes._Answer("ends", "the pendant clamshell branch folds at V_R = 100 (test)",
+                           limit=fold, last=clam_eq)
+    eq = outcomes._combine(scene, end, other)
+    check_outcome(eq)
+    assert eq.outcome == "no equilibrium" and "folds at V_R = 100" in eq.reason
+    assert "was not resolved" in eq.reason and "100 +- 0.5" in eq.estimates.method
+    unstable = outcomes._Answer("ends", "the pendant clamshell branch loses stability at "
+                                "V_R = 100 (test)", limit=lost, last=clam_eq)
+    assert outcomes._combine(scene, unstable, other).outcome == "failed"
+    # without gravity the fold is no detachment
+    assert outcomes._combine(scene.with_bond(0.0), end, other).outcome == "failed"
+
+
 def _unstable(eq):
     from dataclasses import replace
 
@@ -177,6 +201,10 @@ REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/
     # just past that fold (37.97 +- 0.06): the coarse meshes hold it (their fold is at 38.92
     # at h = 0.52), the finer do not; never "converged" (~9 min)
     (38.5, 90.0, 0.1, "clamshell", "no equilibrium"),
+    # Bo V_R = 30: the pendant branch folds at V_R 97.5 +- 0.04; the sagging barrel's branch
+    # stops converging (its upper film drains) and the barrel is not found, but past its fold
+    # the clamshell falls off whatever the barrel does (~195 s alone in a process)
+    (300.0, 30.0, 0.1, "clamshell", "no equilibrium"),
 ]
 
 
