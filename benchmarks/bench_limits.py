@@ -1,6 +1,6 @@
 """Branch ends on the mesh: stability limits against the exact roll-up, and detachment volumes.
 
-    python benchmarks/bench_limits.py [--only rollup|detach] [--bond 0.0218 0.0044]
+    python benchmarks/bench_limits.py [--only rollup|detach|clamshell] [--bond 0.0218 0.0044]
 
 1. The barrel at Bo = 0 followed on the mesh (clam3d.limit(..., method="mesh")): down in V_R
    at theta 30 and 60 deg, up in theta at V_R = 100, against barrel.rollup_volume (and the
@@ -10,6 +10,10 @@
    and its uncertainty, the resolutions, whether pressure control confirmed the fold,
    solves, time, time per solve and the share of it spent in eigenvalues; beside the force
    balance 4 pi / Bo and the seed's correlation 7.98 (cos theta)^0.442 Bo^-1.129.
+3. The clamshell limit at Bo = 0 (fits.maps.shape_windows over V_R 2 to 1000, the map's
+   clamshell curve) at theta 5 to 25 deg: every end of a stable window, what ends it (a loss
+   of stability, the contact line closing round the fiber, a fold), its uncertainty, the
+   value at each resolution, and the time.
 """
 
 import argparse
@@ -85,9 +89,24 @@ def detach_rows(bonds, theta=30.0):
                   f"(bracket {float(r['bracket'][0]):.2f} .. {float(r['bracket'][1]):.2f})")
 
 
+def clamshell_rows(angles=(5.0, 10.0, 15.0, 20.0, 25.0), bond=0.0):
+    from fits.maps import shape_windows
+
+    print(f"== clamshell limit at Bo = {bond:g}: the ends of its stable windows in V_R 2..1000 ==")
+    for theta in angles:
+        t0 = time.perf_counter()
+        crossings, windows, _ = shape_windows("clamshell", bond, theta)
+        wall = time.perf_counter() - t0
+        print(f"theta {theta:g} deg: stable windows "
+              f"{[(round(a, 3), round(b, 3)) for a, b in windows]} ({wall:.0f} s)")
+        for c in crossings:
+            print(f"    V_R = {c.volume:.5g} +- {c.uncertainty:.2g} ({c.kind}; stable "
+                  f"{c.stable_side}): {c.reason[:300]}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=("rollup", "detach"))
+    ap.add_argument("--only", choices=("rollup", "detach", "clamshell"))
     ap.add_argument("--bond", type=float, nargs="+", default=[0.0218, 0.0044])
     args = ap.parse_args()
     clam3d.solve_mesh(clam3d.Scene(100.0, 20.0), edge_length=0.5)  # compile / load kernels
@@ -95,6 +114,8 @@ def main():
         rollup_rows()
     if args.only in (None, "detach"):
         detach_rows(args.bond)
+    if args.only in (None, "clamshell"):
+        clamshell_rows()
 
 
 if __name__ == "__main__":
