@@ -105,9 +105,19 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
                    wall_time=time.perf_counter() - t0)
 
 
+#: Starts tried after v0, as fractions of it, and the smallest start volume [r^3]. A start
+#: past the fold has no pendant clamshell, so a drop that falls off small needs a small
+#: start. Measured: theta 150 deg, Bo 0.1 (v0 = 37.7), the starts 37.7 and 12.6 lie past
+#: the fold, which is at V_R 2.64 +- 0.08 (from a start at 2); with a floor of 10 it was
+#: never found.
+START_FRACTIONS = (1.0 / 3.0, 0.1, 1.0 / 30.0, 0.01)
+MIN_START = 1.0
+
+
 def _start_volumes(v0):
-    """Start volumes to try, largest first: v0, v0 / 3, v0 / 10 (no smaller than 10)."""
-    return [v for v in (v0, v0 / 3.0, v0 / 10.0) if v >= 10.0] or [v0]
+    """Start volumes to try, largest first: v0, then v0 x START_FRACTIONS, none below
+    MIN_START."""
+    return [v0] + [v0 * f for f in START_FRACTIONS if v0 * f >= MIN_START]
 
 
 def _started(lim):

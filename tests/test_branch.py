@@ -3,6 +3,7 @@ roll-up, the mesh path against it, detachment, and bad input."""
 
 import math
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -220,6 +221,39 @@ def test_a_sagging_barrel_that_loses_stability_is_followed_on_as_a_clamshell(mon
     assert [c[0] for c in calls] == ["clamshell", "barrel", "clamshell"]
     assert calls[-1][1] > 3748.0
     assert "lost stability at V_R = 3748" in lim.reason and "clamshell, followed on" in lim.reason
+
+
+def test_a_drop_that_falls_off_small_is_started_small(monkeypatch):
+    # theta 150 deg, Bo 0.1 (measured): the fold is at V_R 2.64 +- 0.08; the default start
+    # (0.3 x 4 pi / Bo = 37.7) and a third of it lie past it, with no pendant state
+    import clam3d.detachment as det
+    from clam3d.limits import Limit
+    tried = []
+
+    def stand_in(scene, parameter, direction, **options):
+        tried.append((scene.shape, scene.volume))
+        if scene.shape == "clamshell" and scene.volume < 2.64:
+            return Limit(2.64, 0.08, "fold", "volume", 1, "mesh", True, "the fold",
+                         branch=SimpleNamespace(states=("a pendant state",)))
+        return Limit(math.nan, math.nan, "failed", "volume", 1, "mesh", False, "stalled")
+
+    monkeypatch.setattr(det, "limit", stand_in)
+    lim = det.detachment_volume(150.0, 0.1)
+    assert (lim.kind, lim.value) == ("fold", 2.64), lim.reason
+    assert tried[0] == ("clamshell", pytest.approx(0.3 * 4.0 * math.pi / 0.1))
+    assert all(shape == "clamshell" for shape, _ in tried)   # no barrel route needed
+    assert min(v for _, v in tried) >= det.MIN_START
+
+
+@pytest.mark.slow
+def test_a_hydrophobic_pendant_drop_falls_off_below_v_r_5():
+    # theta 150 deg, Bo 0.1: the V_R 5 clamshell's branch in Bo folds at 0.0615 +- 0.0009
+    # (the robustness grid), so the branch in volume at Bo 0.1 must fold below V_R 5;
+    # measured 2.66 +- 0.11 from the start at 1.26 (2.64 +- 0.08 from one at 2; the three
+    # larger starts lie past the fold; 2 to 7 minutes)
+    lim = clam3d.detachment_volume(150.0, 0.1, tolerance=0.01, max_time=900.0)
+    assert lim.kind == "fold", lim.reason
+    assert 1.0 < lim.value < 5.0 and lim.uncertainty < 0.1 * lim.value, lim.reason
 
 
 @pytest.mark.slow
