@@ -559,6 +559,23 @@ REBRACKET_TRIES = 6
 #: Steps back along the coarse branch (from its earliest kept state, widths doubling) to
 #: find a finer start when no kept state lies far enough behind the end.
 STEP_BACK_TRIES = 3
+#: How far the finer level's searches may go past the values they hold: volume and Bond
+#: number no lower than RANGE_FLOOR of the nearest value held, the contact angle within
+#: ANGLE_EDGE of 0 and 180 deg. Measured: the barrel at theta 10 deg, Bo 0.0218 (a map
+#: point), followed up in V_R from a small start, stepped back from its earliest kept state
+#: by doubling widths to find a finer start, to V_R -8.7, and the point ended in a
+#: ValueError; the finer branch's target (four widths past the bad side) could go as far.
+RANGE_FLOOR = 0.25
+ANGLE_EDGE = 0.5
+
+
+def _in_range(parameter, value, held):
+    """``value`` if the parameter may take it, else the nearest value that stays in range
+    (volume, Bond number: RANGE_FLOOR x ``held``, a value the search holds; contact angle:
+    ANGLE_EDGE from the ends)."""
+    if parameter == "contact_angle":
+        return min(max(value, ANGLE_EDGE), 180.0 - ANGLE_EDGE)
+    return value if value >= RANGE_FLOOR * held else RANGE_FLOOR * held
 
 
 def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf):
@@ -595,6 +612,8 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf
         back = max(width, abs(good - v0))
         for _ in range(STEP_BACK_TRIES):
             value = v0 - toward_end * back
+            if _in_range(parameter, value, v0) != value:
+                break   # stepping back would leave the parameter's range
             eq, mesh = _solve_at(scene, parameter, value, eq0, mesh0, branch.sizing)
             solves += 1
             if mesh is not None and eq.converged:
@@ -607,7 +626,7 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf
     if start is None:
         return None, ("no state at the finer resolution to start from (every start tried "
                       "lies past its end there)")
-    far = bad + toward_end * 4.0 * width
+    far = _in_range(parameter, bad + toward_end * 4.0 * width, bad)
     fine = br.follow(br.with_value(scene, parameter, origin), parameter, far, start=start,
                      step=(width / abs(origin)) if br.RELATIVE[parameter] else width,
                      max_solves=max(4, max_solves - solves),

@@ -531,3 +531,18 @@ def test_a_branch_out_of_budget_is_not_followed_again(monkeypatch):
     monkeypatch.setattr(lim_mod, "_follow_finer", lambda *a: pytest.fail("followed again"))
     got, _ = lim_mod._follow_to_end(coarse.scene, "volume", +1, 1e4, None, None, 100, 60.0)
     assert got is coarse
+
+
+def test_the_finer_level_never_asks_for_a_value_out_of_range():
+    # the finer level's search steps back from the branch's earliest state by doubling
+    # widths (and aims four widths past the coarse end): from a small start that was
+    # V_R -8.7, and a ValueError ended a map point (theta 10 deg, Bo 0.0218, barrel limit)
+    import clam3d.limits as lim_mod
+
+    assert lim_mod._in_range("volume", 2.1 - 4.0 * 2.7, 2.1) == pytest.approx(
+        lim_mod.RANGE_FLOOR * 2.1)
+    assert lim_mod._in_range("bond", -0.001, 0.002) > 0.0
+    assert lim_mod._in_range("volume", 50.0, 40.0) == 50.0       # in range: unchanged
+    assert lim_mod._in_range("contact_angle", 185.0, 170.0) < 180.0
+    assert lim_mod._in_range("contact_angle", -3.0, 5.0) > 0.0
+    assert lim_mod._in_range("contact_angle", 42.0, 40.0) == 42.0
