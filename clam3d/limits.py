@@ -575,7 +575,7 @@ def _in_range(parameter, value, held):
     ANGLE_EDGE from the ends)."""
     if parameter == "contact_angle":
         return min(max(value, ANGLE_EDGE), 180.0 - ANGLE_EDGE)
-    return value if value >= RANGE_FLOOR * held else RANGE_FLOOR * held
+    return max(value, RANGE_FLOOR * held)
 
 
 def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf):
@@ -613,7 +613,7 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf
         for _ in range(STEP_BACK_TRIES):
             value = v0 - toward_end * back
             if _in_range(parameter, value, v0) != value:
-                break   # stepping back would leave the parameter's range
+                break   # stepping back further would leave the parameter's range
             eq, mesh = _solve_at(scene, parameter, value, eq0, mesh0, branch.sizing)
             solves += 1
             if mesh is not None and eq.converged:
