@@ -178,20 +178,50 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
         return max(60.0, max_time - (time.perf_counter() - t0))
 
     starts = _starts(shape, theta, lo, hi)
-    crossings, windows, tried = [], [], []
+    crossings, windows, tried, located, origins = [], [], [], [], []
     for i, start in enumerate(starts):
         if any(a <= start <= b for a, b in windows) or time.perf_counter() - t0 > max_time:
             continue
         tried.append(start)
         if not _is_stable(start, theta, bond, shape):
             continue
+        n = len(crossings)
         bottom = _window_end(shape, bond, theta, start, -1, lo, tolerance, left(), crossings)
+        located.append(len(crossings) > n and math.isfinite(crossings[n].volume))
+        origins.append(start)
         top = _climb(shape, bond, theta, starts, i, hi, tolerance, left, crossings, tried)
         windows.append((bottom, top))
+    windows, overruled = _overrule(windows, located, origins)
     note = (f"stable windows {[(round(a, 4), round(b, 4)) for a, b in windows]} from starts "
             f"{[round(s, 3) for s in tried]}" if windows else
             f"no stable {shape} among the starts V_R = {[round(s, 3) for s in tried]}")
+    note += overruled
     return sorted(crossings, key=lambda c: (math.isnan(c.volume), c.volume)), windows, note
+
+
+def _overrule(windows, located, origins):
+    """Windows reconciled with the lower ends located above their own starts.
+
+    A window's start is tested at START_ACCURACY and its branch followed at the start's
+    resolution; clam3d.limit locates the end again on finer meshes. When the located lower
+    end lies above the start, the finer resolutions find the start itself unstable (measured:
+    theta 35 deg, Bo 0.0044, a barrel stable from 31 at h = 0.25 loses stability at 19.1
+    there, at 44.3 and 45.1 at h = 0.126 and 0.063). The finer word is kept: a window whose
+    located lower end lies above its upper one is dropped, and a window whose lower end was
+    not located (its branch only stopped) starts no lower than such an end inside it.
+    Returns (windows, a note saying what was overruled)."""
+    floors = [a for (a, _), ok, start in zip(windows, located, origins) if ok and a > start]
+    if not floors:
+        return windows, ""
+    out = []
+    for (a, b), ok in zip(windows, located):
+        if not ok:
+            a = max([a] + [f for f in floors if a < f <= b])
+        if a <= b:
+            out.append((a, b))
+    return out, (f"; the lower ends located at {[round(f, 4) for f in floors]} lie above "
+                 f"the starts of their windows: the finer resolutions find those starts "
+                 f"unstable, and no window is claimed below them")
 
 
 def _starts(shape, theta, lo, hi):
