@@ -27,7 +27,7 @@ import numpy as np
 
 from .energy import Energy
 from .locate import fold_from_eigenvalues
-from .mesh import Mesh, contact_slivers, upkeep as mesh_upkeep
+from .mesh import Mesh
 from .meshsolve import solve_mesh
 from .newton import displace, factor, frame, reduced_gradient, reduced_hessian
 from .scene import Scene
@@ -429,13 +429,10 @@ class _Walk:
         self.states, self.values = [_keep(start, keep_meshes)], [self.value]
         self.tail = [(self.value, start, self.mesh)]
         self.solves, self.retrying = 1, False
-        self.worn = None  # a worn mesh whose repair was not kept: not tried again
 
     def step(self, callback=None):
         """One step; returns None to go on, or (end, reason, bracket, failed state)."""
         scene, parameter, value = self.scene, self.parameter, self.value
-        if contact_slivers(self.mesh) and self.mesh is not self.worn:
-            self._repair()
         delta = self.direction * (self.size * abs(value) if RELATIVE[parameter] else self.size)
         if self.direction * (value + delta - self.to) > 0.0:
             delta = self.to - value
@@ -479,26 +476,6 @@ class _Walk:
                       f"the square root of the distance ({reason})")
         return end, reason, bracket, None
 
-    def _repair(self):
-        """The current state re-solved at its own parameter on its mesh after one upkeep, when
-        slivers at the contact line wear it (mesh.contact_slivers): kept if it converges as
-        the same shape with the same sign of its lowest eigenvalue. The step itself is then
-        taken from a healthy mesh; the retries of a failed step (no upkeep, which perturbs
-        every mode) would otherwise inherit the slivers to the end."""
-        scene = with_value(self.scene, self.parameter, self.value)
-        eq = solve_mesh(scene, edge_length=self.sizing, tol=STATE_TOL,
-                        initial=mesh_upkeep(self.mesh, self.sizing), max_time=STATE_TIME,
-                        upkeep=0, max_newton_steps=STATE_NEWTON_STEPS)
-        self.solves += 1
-        if judge(self.scene, eq) != "ok" or _lowest_sign(eq) != _lowest_sign(self.current):
-            self.worn = self.mesh
-            return
-        eq = replace(eq, estimates=self.current.estimates)
-        self.mesh = Mesh.from_faces(eq.vertices, eq.faces)
-        self.tail[-1] = (self.value, eq, self.mesh)
-        self.states[-1] = _keep(eq, self.keep_meshes)
-        self.current = eq
-
     def _accept(self, target, eq, callback):
         self.retrying = False
         self.mesh = Mesh.from_faces(eq.vertices, eq.faces)
@@ -521,10 +498,6 @@ def _correct(scene, guess, sizing, calibration, upkeep):
                              f"{calibration:.2g} taken from the start's levels")
         eq = replace(eq, estimates=est)
     return eq
-
-
-def _lowest_sign(eq):
-    return math.copysign(1.0, eq.eigenvalues[0]) if eq.eigenvalues else math.nan
 
 
 def _calibration(start):

@@ -6,7 +6,6 @@ the liquid-vapour surface; faces are oriented with their normal out of the liqui
 (x, phi = atan2(z, y)).
 """
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -289,13 +288,6 @@ SPLIT_PASSES = 4
 # A face on a contact edge whose free vertex lies this close to the fiber (height above it,
 # in edge lengths of the contact edge) is a sliver left behind by a moving contact line.
 SLIVER_HEIGHT = 0.1
-#: An interior angle above this [deg] in a face with a corner on the contact line marks the
-#: mesh as worn there (contact_slivers): a receding line runs into the first row of free
-#: vertices, which the minimiser moves only normally. Measured on a sagging barrel (V_R 300,
-#: theta 30 deg, h = 0.18, Bo 0.0102): 5 such faces (angles up to 176 deg, a contact vertex
-#: with 1/8 of the median area) made a 1e-5 step in Bo need 30 Newton steps; one upkeep
-#: left none.
-SLIVER_ANGLE = 150.0
 # Tangential smoothing: relaxation factor and sweeps per upkeep call.
 SMOOTH_FACTOR = 0.5
 SMOOTH_SWEEPS = 3
@@ -613,33 +605,6 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     keep = np.ones(len(faces), dtype=bool)
     keep[drop] = False
     return Mesh.from_faces(v, faces[keep])
-
-
-def contact_slivers(mesh, max_angle=SLIVER_ANGLE, height=SLIVER_HEIGHT):
-    """Number of worn faces at the contact line: faces with a corner on it and an interior
-    angle above ``max_angle`` [deg], and faces on a contact edge whose free vertex lies within
-    ``height`` of its length of the fiber (what absorb_slivers takes in)."""
-    faces = mesh.faces
-    at = mesh.on_fiber[faces].any(axis=1)
-    p = mesh.vertices[faces[at]]
-    cos_max = math.cos(math.radians(max_angle))
-    worn = np.zeros(len(p), dtype=bool)
-    for k in range(3):
-        u = p[:, (k + 1) % 3] - p[:, k]
-        w = p[:, (k + 2) % 3] - p[:, k]
-        c = np.einsum("ij,ij->i", u, w) / np.maximum(
-            np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
-        worn |= c < cos_max
-    v = mesh.vertices
-    rho = np.hypot(v[:, 1], v[:, 2])
-    emap = _edge_faces(faces)
-    flat = set()
-    for i, j in mesh.contact_edges.tolist():
-        f, k = emap[(i, j)]
-        if not mesh.on_fiber[k] and rho[k] - 1.0 <= height * np.linalg.norm(v[i] - v[j]):
-            flat.add(f)
-    worn_faces = set(np.flatnonzero(at)[worn].tolist()) | flat
-    return len(worn_faces)
 
 
 def upkeep(mesh, edge_length):

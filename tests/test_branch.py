@@ -81,7 +81,6 @@ def test_a_step_that_fails_with_upkeep_is_tried_again_without_it(monkeypatch):
                         sizing: (None, delta))
     monkeypatch.setattr(branch, "energy_of", lambda scene: None)
     monkeypatch.setattr(branch.Mesh, "from_faces", staticmethod(lambda v, f: None))
-    monkeypatch.setattr(branch, "contact_slivers", lambda mesh: 0)  # no mesh to wear
     walk = object.__new__(branch._Walk)
     start = SimpleNamespace(eigenvalues=(0.1,))
     walk.__dict__.update(scene=clam3d.Scene(100.0, 30.0, bond=0.001, shape="clamshell"),
@@ -547,51 +546,3 @@ def test_the_finer_level_never_asks_for_a_value_out_of_range():
     assert lim_mod._in_range("contact_angle", 185.0, 170.0) < 180.0
     assert lim_mod._in_range("contact_angle", -3.0, 5.0) > 0.0
     assert lim_mod._in_range("contact_angle", 42.0, 40.0) == 42.0
-
-
-def test_a_worn_mesh_is_repaired_at_its_own_parameter_before_the_step(monkeypatch):
-    # slivers at a receding contact line (mesh.contact_slivers) are upkept away and the state
-    # re-solved where it is; the repair is kept only as the same stable state
-    import clam3d.branch as branch
-    solved = []
-
-    def solve(scene, **kw):
-        solved.append((scene.bond, kw["initial"]))
-        return SimpleNamespace(converged=True, events=(), morphology="barrel",
-                               eigenvalues=(sign * 0.02,), vertices="repaired", faces=None,
-                               estimates="est", reason="stand-in")
-
-    monkeypatch.setattr(branch, "solve_mesh", solve)
-    monkeypatch.setattr(branch, "mesh_upkeep", lambda mesh, sizing: f"upkept {mesh}")
-    monkeypatch.setattr(branch, "replace", lambda eq, **kw: SimpleNamespace(**{**vars(eq), **kw}))
-    monkeypatch.setattr(branch.Mesh, "from_faces", staticmethod(lambda v, f: f"mesh {v}"))
-    start = SimpleNamespace(eigenvalues=(0.03,), estimates="start est")
-    walk = object.__new__(branch._Walk)
-
-    def fresh():
-        walk.__dict__.update(scene=clam3d.Scene(300.0, 30.0, bond=0.011, shape="barrel"),
-                             parameter="bond", value=0.011, sizing=0.365, keep_meshes=False,
-                             mesh="worn", current=start, states=[start], values=[0.011],
-                             tail=[(0.011, start, "worn")], solves=1, worn=None)
-
-    sign = 1.0
-    fresh()
-    walk._repair()
-    assert solved == [(0.011, "upkept worn")] and walk.mesh == "mesh repaired"
-    assert walk.current.vertices == "repaired" and walk.current.estimates == "start est"
-    assert walk.tail[-1][2] == "mesh repaired" and walk.solves == 2
-    sign = -1.0  # the re-solve found another state (unstable): the worn one is kept
-    fresh()
-    walk._repair()
-    assert walk.mesh == "worn" and walk.current is start and walk.solves == 2
-    assert walk.worn == "worn"  # and not repaired again on the retries of its step
-
-
-def test_a_sagging_barrel_is_followed_past_where_its_worn_mesh_stopped_it():
-    # V_R 300, theta 30 deg, followed in Bo: its upper contact lines recede as the film over
-    # the fiber drains (0.76 thick at Bo 0.010, 0.49 at 0.011). Without the repair the branch
-    # stopped at Bo 0.0103 (slivers of up to 176 deg at the receding line, Newton step limit);
-    # with it at 0.0112. Not the branch's end: that is still a failure of the corrector.
-    b = clam3d.follow(clam3d.Scene(300.0, 30.0, bond=0.005, shape="barrel"), "bond", 0.1,
-                      edge_length=0.365, max_time=300.0)
-    assert b.values[-1] > 0.0108, b.reason

@@ -8,8 +8,7 @@ from scipy.spatial import ConvexHull
 import barrel
 from clam3d import _kernels
 from clam3d.mesh import (COLLAPSE_BELOW, SPLIT_ABOVE, _interior_pairs, collapse_short_edges,
-                         contact_slivers, flip_edges, revolve, smooth, split_long_edges,
-                         subdivide, upkeep)
+                         flip_edges, revolve, smooth, split_long_edges, subdivide, upkeep)
 from clam3d.meshsolve import morphology
 
 
@@ -147,20 +146,3 @@ def test_upkeep_and_subdivide_keep_a_valid_barrel():
     _check_valid(fine)
     assert len(fine.faces) == 4 * len(mesh.faces)
     assert fine.on_fiber.sum() == 2 * mesh.on_fiber.sum()
-
-
-def test_contact_slivers_marks_a_row_squashed_onto_the_receding_line():
-    # a receding contact line runs into its first row of free vertices (the minimiser moves
-    # them only normally): a free vertex beside a contact edge brought down onto the fiber
-    # is a sliver, which one upkeep takes into the contact line
-    mesh = revolve(*barrel.from_volume(100.0, 30.0).profile(1000), 0.4)
-    assert contact_slivers(mesh) == 0
-    i, j = mesh.contact_edges[0]
-    third = [q for q in mesh.faces[(mesh.faces == i).any(axis=1) & (mesh.faces == j).any(
-        axis=1)][0] if q not in (i, j)][0]
-    assert not mesh.on_fiber[third]
-    v = mesh.vertices.copy()
-    v[third, 1:] *= 1.002 / np.hypot(v[third, 1], v[third, 2])  # 0.002 above the fiber
-    worn = mesh.with_vertices(v)
-    assert contact_slivers(worn) >= 1
-    assert contact_slivers(upkeep(worn, 0.4)) == 0
