@@ -561,20 +561,20 @@ REBRACKET_TRIES = 6
 STEP_BACK_TRIES = 3
 #: How far the finer level's searches may go past the values they hold: volume and Bond
 #: number no lower than RANGE_FLOOR of the nearest value held, the contact angle within
-#: ANGLE_EDGE of 0 and 180 deg. Measured: the barrel at theta 10 deg, Bo 0.0218 (a map
+#: its BOUNDS. Measured: the barrel at theta 10 deg, Bo 0.0218 (a map
 #: point), followed up in V_R from a small start, stepped back from its earliest kept state
 #: by doubling widths to find a finer start, to V_R -8.7, and the point ended in a
 #: ValueError; the finer branch's target (four widths past the bad side) could go as far.
 RANGE_FLOOR = 0.25
-ANGLE_EDGE = 0.5
 
 
 def _in_range(parameter, value, held):
     """``value`` if the parameter may take it, else the nearest value that stays in range
     (volume, Bond number: RANGE_FLOOR x ``held``, a value the search holds; contact angle:
-    ANGLE_EDGE from the ends)."""
+    its BOUNDS)."""
     if parameter == "contact_angle":
-        return min(max(value, ANGLE_EDGE), 180.0 - ANGLE_EDGE)
+        lo, hi = BOUNDS["contact_angle"]
+        return min(max(value, lo), hi)
     return max(value, RANGE_FLOOR * held)
 
 

@@ -178,7 +178,7 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
         return max(60.0, max_time - (time.perf_counter() - t0))
 
     starts = _starts(shape, theta, lo, hi)
-    crossings, windows, tried, located, origins = [], [], [], [], []
+    crossings, windows, tried, lower = [], [], [], []
     for i, start in enumerate(starts):
         if any(a <= start <= b for a, b in windows) or time.perf_counter() - t0 > max_time:
             continue
@@ -187,11 +187,10 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
             continue
         n = len(crossings)
         bottom = _window_end(shape, bond, theta, start, -1, lo, tolerance, left(), crossings)
-        located.append(len(crossings) > n and math.isfinite(crossings[n].volume))
-        origins.append(start)
+        lower.append((len(crossings) > n and math.isfinite(crossings[n].volume), start))
         top = _climb(shape, bond, theta, starts, i, hi, tolerance, left, crossings, tried)
         windows.append((bottom, top))
-    windows, overruled = _overrule(windows, located, origins)
+    windows, overruled = _overrule(windows, lower)
     note = (f"stable windows {[(round(a, 4), round(b, 4)) for a, b in windows]} from starts "
             f"{[round(s, 3) for s in tried]}" if windows else
             f"no stable {shape} among the starts V_R = {[round(s, 3) for s in tried]}")
@@ -199,7 +198,7 @@ def shape_windows(shape, bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=
     return sorted(crossings, key=lambda c: (math.isnan(c.volume), c.volume)), windows, note
 
 
-def _overrule(windows, located, origins):
+def _overrule(windows, lower):
     """Windows reconciled with the lower ends located above their own starts.
 
     A window's start is tested at START_ACCURACY and its branch followed at the start's
@@ -209,12 +208,13 @@ def _overrule(windows, located, origins):
     there, at 44.3 and 45.1 at h = 0.126 and 0.063). The finer word is kept: a window whose
     located lower end lies above its upper one is dropped, and a window whose lower end was
     not located (its branch only stopped) starts no lower than such an end inside it.
-    Returns (windows, a note saying what was overruled)."""
-    floors = [a for (a, _), ok, start in zip(windows, located, origins) if ok and a > start]
+    ``lower``: per window, (whether its lower end was located, its start). Returns (windows,
+    a note saying what was overruled)."""
+    floors = [a for (a, _), (ok, start) in zip(windows, lower) if ok and a > start]
     if not floors:
         return windows, ""
     out = []
-    for (a, b), ok in zip(windows, located):
+    for (a, b), (ok, _) in zip(windows, lower):
         if not ok:
             a = max([a] + [f for f in floors if a < f <= b])
         if a <= b:

@@ -289,12 +289,12 @@ def test_a_lower_end_located_above_its_start_overrules_the_coarse_windows():
     # theta 35 deg, Bo 0.0044 (measured): the barrel from V_R 31.0 (stable at the start's
     # accuracy) loses stability at 19.1 on its own mesh, at 44.3 and 45.1 on finer ones; its
     # branch up stopped at 36.7, and a second start at 44.7 stopped going down at 32.4
-    windows, note = maps._overrule([(45.0965, 36.6566), (32.3984, 1000.0)], [True, False],
-                                   [31.029, 44.721])
+    windows, note = maps._overrule([(45.0965, 36.6566), (32.3984, 1000.0)],
+                                   [(True, 31.029), (False, 44.721)])
     assert windows == [(45.0965, 1000.0)] and "45.0965" in note
     # a located end below its start, and a window below the end, stand as they are
     kept = [(12.3, 1000.0)]
-    assert maps._overrule(kept, [True], [15.9]) == (kept, "")
+    assert maps._overrule(kept, [(True, 15.9)]) == (kept, "")
     windows, _ = maps._overrule([(2.0, 9.0), (45.0, 50.0), (30.0, 1000.0)],
-                                [False, True, False], [5.6, 31.0, 44.7])
+                                [(False, 5.6), (True, 31.0), (False, 44.7)])
     assert windows == [(2.0, 9.0), (45.0, 50.0), (45.0, 1000.0)]
