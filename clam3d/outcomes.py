@@ -1,7 +1,8 @@
 """What a meshed scene ends in: an equilibrium, the other shape, no equilibrium, or a failure.
 
 The mesh path of ``clam3d.solve`` runs the direct solve (clam3d.meshsolve.solve_mesh) and,
-when it does not converge, these fallbacks (issue 13), so that a hard case ends in physics:
+when it does not converge (or, 3, converges on an unstable barrel under gravity), these
+fallbacks (issue 13), so that a hard case ends in physics:
 
 1. A shape that turns into the other is followed into it. A barrel that rolled up is solved
    again as the clamshell placed where its liquid went (the rolled-up state's centroid
@@ -20,7 +21,10 @@ when it does not converge, these fallbacks (issue 13), so that a hard case ends 
    under gravity, the outcome is "no equilibrium" (the drop falls off) with the end that
    shows it. A branch that folds before the scene is "no equilibrium" even when the other
    shape could not be solved (past a fold the drop falls off its branch; _folds_before).
-3. Only what remains is "failed", with its reason and the residual reached. A shape that was
+3. A converged barrel under gravity across the fiber that is unstable, near its weightless
+   roll-up volume, is followed down in volume from a larger drop (_stable_barrel): the stable
+   sagged barrel of that branch, where it reaches the scene, is the answer (DESCENT_START).
+4. Only what remains is "failed", with its reason and the residual reached. A shape that was
    not found is "failed" even where the other shape holds the drop (the reason says so, with
    that shape's energy): not finding a state does not show that it does not exist.
 
@@ -40,6 +44,8 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+
+import barrel
 
 from . import branch as br
 from . import levels as lv
@@ -79,6 +85,20 @@ COMFORTABLE_ANGLES = (30.0, 120.0)
 SIDE_MIN = 1e-3
 #: solve_mesh's own default wall-time budget [s].
 MAX_TIME = 600.0
+#: Under gravity across the fiber a barrel is stable below its weightless roll-up volume on
+#: the branch of larger drops (theta 20 deg, Bo 0.0044: stable from V_R 12 down to ~6, the
+#: roll-up at 8.12), while a solve from the symmetric barrel, or through Bo from a nearly
+#: weightless drop (unstable there), converges on an unstable barrel sagged upwards (V_R 7,
+#: h = 0.25: lowest eigenvalue -0.099, liquid centroid at z = +0.38, energy 8.2926; the
+#: stable one from V_R 12.2: 0.0038, below the axis, 8.2792). Such an unstable barrel is
+#: followed down in volume from DESCENT_START x the roll-up volume, for drops of at least
+#: DESCENT_FLOOR x that volume (the stable sagged barrels measured reach 0.71 x it: V_R 5.77
+#: at theta 20 deg, Bo 0.0044; a barrel of V_R 5 at 30 deg, 0.28 x, is not tried) whose start
+#: weighs Bo V_R <= DESCENT_MAX_WEIGHT, within DESCENT_TIME [s] of the fallback budget.
+DESCENT_START = 1.5
+DESCENT_FLOOR = 0.5
+DESCENT_MAX_WEIGHT = 2.0 * math.pi
+DESCENT_TIME = 180.0
 #: Words for a shape's branch in the reasons.
 BRANCH_NAME = {"barrel": "sagging barrel", "clamshell": "pendant clamshell"}
 
@@ -138,11 +158,11 @@ def solve(scene, accuracy=None, options=None):
         checked = time.perf_counter() - t0   # the heavy drop's check is part of the budget
         direct = solve_mesh(scene, accuracy=accuracy, **options)
         if direct.converged:
-            return direct
+            return _timed(_stable_barrel(scene, direct, run), t0)
         run.deadline = time.perf_counter() + budget - checked
         first = _one_shape(scene, direct, run)
     if first.kind == "equilibrium":
-        return _timed(first.eq, t0)
+        return _timed(_stable_barrel(scene, first.eq, run), t0)
     twin = scene.with_shape(_other(scene.shape))
     if first.kind == "failed":
         # the shape asked for was not found: a numerical failure, whatever the other shape
@@ -337,7 +357,8 @@ def _angle_route(scene, run):
     return _follow_route(scene, "contact_angle", min(max(scene.contact_angle, lo), hi), run)
 
 
-def _follow_route(scene, parameter, origin, run, known_end=None):
+def _follow_route(scene, parameter, origin, run, known_end=None,
+                  why="the direct solve did not converge"):
     """Follow the branch from ``scene`` at ``origin`` of ``parameter`` to the scene's value.
 
     Returns an _Answer: "equilibrium" (reached and refined), "ends" (a fold located by
@@ -363,7 +384,7 @@ def _follow_route(scene, parameter, origin, run, known_end=None):
         unstable = True
         label += f" (lost stability at {value:.6g}, followed on unstable)"
     if branch.end == "reached":
-        return _refined(scene, branch, run, f"{label} ({states} states)")
+        return _refined(scene, branch, run, f"{label} ({states} states)", why)
     if branch.end == "topological change":
         past = branch.failed_state
         return _Answer("turned", f"the {scene.shape}'s branch ({label}) ends in a topological "
@@ -383,8 +404,45 @@ def _follow_route(scene, parameter, origin, run, known_end=None):
     return _Answer("failed", f"{label}: {branch.reason}")
 
 
-def _refined(scene, branch, run, label):
-    """The branch's last state (at the scene) refined to the accuracy asked for."""
+def _stable_barrel(scene, eq, run):
+    """``eq``, or a stable barrel of the same scene from the branch of larger drops when ``eq``
+    is an unstable barrel under gravity across the fiber below DESCENT_START x the weightless
+    roll-up volume (see DESCENT_START). The stable one is returned with the unstable one in
+    its reason; where the branch does not reach the scene stable, ``eq`` with what it did."""
+    g = np.asarray(scene.gravity, dtype=np.float64)
+    if scene.shape != "barrel" or eq.morphology != "barrel" or eq.stable is not False or \
+            scene.bond <= 0.0 or np.hypot(g[1], g[2]) <= 1e-12 or run.left <= 0.0:
+        return eq
+    try:
+        rollup = barrel.rollup_volume(scene.contact_angle)
+    except ValueError:   # theta >= 90 deg (no weightless barrel is stable) or theta ~ 0
+        return eq
+    origin = DESCENT_START * rollup
+    if not DESCENT_FLOOR * rollup <= scene.volume < origin or \
+            scene.bond * origin > DESCENT_MAX_WEIGHT:
+        return eq
+    found = (f"the barrel found first is unstable (lowest eigenvalue "
+             f"{min(eq.eigenvalues):.3g}, energy {eq.energy:.6g}, liquid centroid at "
+             f"z = {eq.centroid[2]:.3g})")
+    sub = _Run(run.accuracy, run.options, run.asked,
+               min(run.deadline, time.perf_counter() + DESCENT_TIME))
+    answer = _follow_route(scene, "volume", origin, sub,
+                           why=f"{found}; a stable barrel, sagged, lies on the branch of "
+                           "larger drops")
+    if answer.kind == "equilibrium" and answer.eq.stable:
+        stable = answer.eq
+        return replace(stable,
+                       events=eq.events + stable.events + (found,))
+    what = (f"refined, unstable too (lowest eigenvalue {min(answer.eq.eigenvalues):.3g})"
+            if answer.kind == "equilibrium" else answer.text)
+    note = (f"the branch of larger drops (continuation in volume from {origin:.6g}) gives no "
+            f"stable barrel here: {_short(what, 200)}")
+    return replace(eq, reason=f"{eq.reason}; {note}", events=eq.events + (note,))
+
+
+def _refined(scene, branch, run, label, why):
+    """The branch's last state (at the scene) refined to the accuracy asked for; ``why`` the
+    branch was followed, for the reason."""
     opts = {k: v for k, v in run.options.items() if k not in ("side", "refinements", "upkeep")}
     opts["max_time"] = min(opts.get("max_time", MAX_TIME), max(run.left, br.STATE_TIME))
     if opts.get("edge_length") is not None:
@@ -396,7 +454,7 @@ def _refined(scene, branch, run, label):
     note = f"reached by {label}"
     if eq.converged:
         return _Answer("equilibrium", note, eq=replace(
-            eq, reason=f"the direct solve did not converge; {note}: {eq.reason}",
+            eq, reason=f"{why}; {note}: {eq.reason}",
             events=eq.events + (note,)))
     turned = _topological(eq)
     if turned:

@@ -306,3 +306,19 @@ def test_a_scene_past_the_located_fold_ends_though_a_coarser_branch_went_further
     # state
     for volume in (38.05, 38.02):
         assert outcomes._past_end(scene.with_volume(volume), end, "volume") is None
+
+
+def test_an_unstable_sagged_barrel_is_followed_from_larger_drops_to_a_stable_one():
+    # theta 20 deg, Bo 0.0044, V_R 7 (below the weightless roll-up, 8.12), h = 0.25: the
+    # direct solve from the symmetric barrel converges on a barrel sagged upwards, unstable
+    # (lowest eigenvalue -0.099); the branch of larger drops, followed down from 1.5 x 8.12,
+    # reaches the drop stable, sagged downwards, at a lower energy (measured 8.2792 against
+    # 8.2926)
+    scene = Scene(7.0, 20.0, bond=0.0044, shape="barrel")
+    direct = clam3d.solve(scene, method="mesh", edge_length=0.25, fallbacks=False)
+    assert direct.converged and direct.stable is False and direct.centroid[2] > 0.0
+    eq = clam3d.solve(scene, method="mesh", edge_length=0.25)
+    check_outcome(eq)
+    assert eq.outcome == "converged" and eq.stable is True and eq.centroid[2] < 0.0
+    assert eq.energy < direct.energy
+    assert "branch of larger drops" in eq.reason and "found first is unstable" in eq.reason
