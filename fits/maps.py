@@ -295,12 +295,15 @@ def _reached(lim, start):
 
 
 def _energy(volume, theta, bond, shape, accuracy):
-    """(energy, error) of the shape at this volume, or None when it is not an equilibrium of
-    that shape (it turned into the other or did not converge)."""
+    """(energy, error) of the shape at this volume, or None when it is not a stable
+    equilibrium of that shape (it turned into the other, did not converge, or is unstable:
+    the line compares the shapes where both are stable, and a solve can land on an unstable
+    state of a shape that is stable there too, such as the barrel sagged upwards under
+    gravity near its roll-up, clam3d.outcomes.DESCENT_START)."""
     import clam3d
 
     eq = clam3d.solve(_scene(volume, theta, bond, shape), accuracy=accuracy, max_time=300.0)
-    if not eq.converged or eq.morphology != shape:
+    if not eq.converged or eq.morphology != shape or eq.stable is False:
         return None
     return eq.energy, eq.energy_error
 

@@ -107,6 +107,17 @@ def test_a_shape_whose_window_was_not_bounded_is_not_called_unstable():
         "both (unknown preferred)"}
 
 
+def test_an_unstable_state_has_no_energy_for_the_line(monkeypatch):
+    # the line compares the shapes where both are stable: a solve that converges on an
+    # unstable state of the shape (the barrel sagged upwards near its roll-up under gravity)
+    # gives no sample, a stable one (or one whose stability was not judged) does
+    for stable, expected in ((False, None), (True, (7.5, 0.01)), (None, (7.5, 0.01))):
+        monkeypatch.setattr(clam3d, "solve", lambda scene, **kw: SimpleNamespace(
+            converged=True, morphology=scene.shape, stable=stable, energy=7.5,
+            energy_error=0.01))
+        assert maps._energy(7.0, 20.0, 0.0044, "barrel", 1e-3) == expected
+
+
 def test_a_coarse_energy_sign_within_its_errors_is_refined_before_it_counts(monkeypatch):
     # a stand-in difference whose coarse values all say "barrel lower" within errors larger
     # than the difference; the finer ones change sign at V_R 30
