@@ -6,7 +6,7 @@
 Solves the barrel at ``--volume`` on a fixed mesh (``--edge-length``), then follows its branch
 in volume (clam3d.follow, relative steps ``--step``) to each ``--to`` in turn, and prints every
 state: V_R, the liquid centroid (y, the tilt off the vertical plane through the fiber; z, the
-sag), the upper film's thickness (largest radius above the fiber's top, minus 1), the energy
+sag), the upper film's thickness (evolver_barrel_check.upper_film), the energy
 and the lowest eigenvalues, then how the branch ended. With ``--pitchfork lo hi`` it fits the
 tilt's square against V_R over [lo, hi]: a pitchfork's square-root law makes it linear, zero
 where the tilt is born.
@@ -24,14 +24,12 @@ import numpy as np
 
 import clam3d
 from clam3d.meshsolve import solve_mesh
+from evolver_barrel_check import upper_film
 
 
 def describe(volume, eq):
     """One printed row of a state."""
-    v = eq.vertices
-    rho = np.hypot(v[:, 1], v[:, 2])
-    top = (v[:, 2] > 0.0) & (np.abs(v[:, 1]) < 0.3)
-    film = rho[top].max() - 1.0 if top.any() else float("nan")
+    film = upper_film(eq.vertices)
     eig = ", ".join(f"{x:.5f}" for x in eq.eigenvalues[:3])
     return (f"{volume:9.4f} {eq.centroid[1]:+9.4f} {eq.centroid[2]:+9.4f} {film:8.4f} "
             f"{eq.energy:12.6f}  {eig}")

@@ -409,9 +409,9 @@ def _stable_barrel(scene, eq, run):
     is an unstable barrel under gravity across the fiber below DESCENT_START x the weightless
     roll-up volume (see DESCENT_START). The stable one is returned with the unstable one in
     its reason; where the branch does not reach the scene stable, ``eq`` with what it did."""
-    g = np.asarray(scene.gravity, dtype=np.float64)
+    # gravity along the fiber never gets here (_followable), so Bo > 0 is gravity across it
     if scene.shape != "barrel" or eq.morphology != "barrel" or eq.stable is not False or \
-            scene.bond <= 0.0 or np.hypot(g[1], g[2]) <= 1e-12 or run.left <= 0.0:
+            scene.bond <= 0.0 or run.left <= 0.0:
         return eq
     try:
         rollup = barrel.rollup_volume(scene.contact_angle)
@@ -431,8 +431,7 @@ def _stable_barrel(scene, eq, run):
                            "larger drops")
     if answer.kind == "equilibrium" and answer.eq.stable:
         stable = answer.eq
-        return replace(stable,
-                       events=eq.events + stable.events + (found,))
+        return replace(stable, events=eq.events + stable.events + (found,))
     what = (f"refined, unstable too (lowest eigenvalue {min(answer.eq.eigenvalues):.3g})"
             if answer.kind == "equilibrium" else answer.text)
     note = (f"the branch of larger drops (continuation in volume from {origin:.6g}) gives no "
