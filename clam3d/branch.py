@@ -27,8 +27,9 @@ import numpy as np
 
 from .energy import Energy
 from .locate import fold_from_eigenvalues
+from .measure import upper_film
 from .mesh import Mesh
-from .meshsolve import solve_mesh
+from .meshsolve import gravity_side, solve_mesh
 from .newton import displace, factor, frame, reduced_gradient, reduced_hessian
 from .scene import Scene
 from .stability import stability_frame
@@ -118,6 +119,10 @@ class Branch:
     failed_state : clam3d.Equilibrium or None
         The first state past the end when it was a solve that converged to something else
         (a topological change, a sign change of the lowest eigenvalue).
+    films : tuple of float
+        A barrel's film over the top of the fiber (against gravity, +z without it) at each
+        state [r] (clam3d.measure.upper_film); NaN for a clamshell. A sagging barrel drains
+        it before it turns into a clamshell hanging below the fiber (clam3d.trend).
     """
 
     scene: Scene
@@ -133,6 +138,7 @@ class Branch:
     last_mesh: Mesh = field(default=None, repr=False)
     failed_state: object = field(default=None, repr=False)
     tail: tuple = field(default=(), repr=False)
+    films: tuple = ()
 
     def to_frame(self):
         """One row per state: parameter, energy and its error, pressure, wetted length,
@@ -141,7 +147,9 @@ class Branch:
 
         unit = {"volume": "r^3", "contact_angle": "deg", "bond": "-"}[self.parameter]
         rows = []
-        for value, eq in zip(self.values, self.states):
+        films = self.films if len(self.films) == len(self.states) else \
+            (math.nan,) * len(self.states)
+        for value, eq, film in zip(self.values, self.states, films):
             rows.append({
                 f"{self.parameter} [{unit}]": value,
                 "energy [gamma r^2]": eq.energy, "energy_error [gamma r^2]": eq.energy_error,
@@ -149,6 +157,7 @@ class Branch:
                 "thickness [r]": eq.thickness,
                 "lowest eigenvalue [gamma/r^2]": eq.eigenvalues[0] if eq.eigenvalues else
                 math.nan,
+                "upper film [r]": film,
                 "morphology": eq.morphology, "stable": eq.stable, "converged": eq.converged,
             })
         frame = pd.DataFrame(rows)
@@ -370,7 +379,7 @@ def follow(scene, parameter, to, *, step=None, accuracy=1e-3, edge_length=None, 
     return Branch(scene, parameter, tuple(walk.values), tuple(walk.states), kind, reason,
                   bracket, sizing=walk.sizing, solves=walk.solves,
                   wall_time=time.perf_counter() - t0, last_mesh=walk.mesh,
-                  failed_state=failed_state, tail=tuple(walk.tail))
+                  failed_state=failed_state, tail=tuple(walk.tail), films=tuple(walk.films))
 
 
 #: How the reason of a branch that ran out of its solves or time begins (out_of_budget).
@@ -427,6 +436,7 @@ class _Walk:
         self.value = value_of(scene, parameter)
         self.current = start
         self.states, self.values = [_keep(start, keep_meshes)], [self.value]
+        self.films = [film_of(scene, start)]
         self.tail = [(self.value, start, self.mesh)]
         self.solves, self.retrying = 1, False
 
@@ -482,6 +492,7 @@ class _Walk:
         self.tail = (self.tail + [(target, eq, self.mesh)])[-TAIL_MESHES:]
         self.states.append(_keep(eq, self.keep_meshes))
         self.values.append(target)
+        self.films.append(film_of(self.scene, eq))
         self.current, self.value = eq, target
         if callback is not None:
             callback(tuple(self.values), eq)
@@ -507,6 +518,14 @@ def _calibration(start):
     if len(levels) >= 2:
         return abs(levels[-1]["energy"] - levels[-2]["energy"]) / 3.0 / abs(levels[-1]["energy"])
     return start.energy_error / abs(start.energy) if start.energy else math.nan
+
+
+def film_of(scene, eq):
+    """A barrel state's film over the top of the fiber [r], against gravity (clam3d.measure.
+    upper_film); NaN for other shapes."""
+    if scene.shape != "barrel" or eq.vertices is None:
+        return math.nan
+    return upper_film(eq.vertices, eq.faces, -np.asarray(gravity_side(scene)))[0]
 
 
 def _keep(eq, keep_meshes):

@@ -12,7 +12,7 @@ vertex's neighbourhood (thickness), place the extremum between the vertices.
 import numpy as np
 
 from . import _kernels
-from .mesh import contact_loops
+from .mesh import contact_loops, unique_edges
 from .newton import closure_volume, gravity_closure
 
 #: Axial slices per edge length for the projected (shadow) area.
@@ -208,3 +208,42 @@ def projected_area(mesh, gravity=(0.0, 0.0, -1.0), edge_length=None):
     width = np.where(ok, np.maximum(hi, 1.0) - 1.0 + (-1.0 - np.minimum(lo, -1.0)), 0.0)
     return float(np.trapezoid(np.concatenate([[0.0], width, [0.0]]),
                           np.concatenate([[x.min()], xs, [x.max()]])))
+
+
+def upper_film(vertices, faces, up):
+    """The liquid's thickness over the fiber on the side ``up`` [r], and where it sits.
+
+    The liquid-vapour surface is cut by the half-plane {(x, s up): s > 0} holding the fiber
+    axis (edges crossing the plane, linearly interpolated); the cut's largest height above
+    the fiber, max(sqrt(y^2 + z^2)) - 1, is the film's thickness. A barrel sagging under
+    gravity drains its film over the top of the fiber (``up`` against gravity) as it grows
+    heavier, and turns into a clamshell hanging below where that film is gone.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64 [r]
+    faces : (m, 3) int
+    up : (2,) float
+        (y, z) direction of the half-plane (normalised here).
+
+    Returns
+    -------
+    (float, (float, float))
+        The thickness [r] and the cut's extent in x [r] (its ends lie on the contact lines);
+        NaN when the surface does not cross the half-plane (a clamshell on the other side).
+    """
+    u = np.asarray(up, dtype=np.float64)
+    u = u / np.hypot(*u)
+    normal = np.array([0.0, -u[1], u[0]])
+    e = unique_edges(np.asarray(faces))
+    a, b = vertices[e[:, 0]], vertices[e[:, 1]]
+    da, db = a @ normal, b @ normal
+    cross = da * db < 0.0
+    a, b, da, db = a[cross], b[cross], da[cross], db[cross]
+    on_plane = vertices[vertices @ normal == 0.0]   # a vertex on the plane cuts no edge
+    p = np.concatenate([a + (b - a) * (da / (da - db))[:, None], on_plane])
+    p = p[p[:, 1] * u[0] + p[:, 2] * u[1] > 0.0]
+    if not len(p):
+        return float("nan"), (float("nan"), float("nan"))
+    height = np.hypot(p[:, 1], p[:, 2]) - 1.0
+    return float(height.max()), (float(p[:, 0].min()), float(p[:, 0].max()))

@@ -24,7 +24,12 @@ fallbacks (issue 13), so that a hard case ends in physics:
 3. A converged barrel under gravity across the fiber that is unstable, near its weightless
    roll-up volume, is followed down in volume from a larger drop (_stable_barrel): the stable
    sagged barrel of that branch, where it reaches the scene, is the answer (DESCENT_START).
-4. Only what remains is "failed", with its reason and the residual reached. A shape that was
+4. A heavy drop's barrel whose branch stops short of the scene (its corrector fails on the
+   mesh before the end) is read off that branch's trend (clam3d.trend): an upper film that
+   drains away before the scene is the barrel turning into a clamshell hanging below the
+   fiber ("turned", the clamshell then asked), a barrel unstable at every state is no place to
+   rest ("unstable"); the clamshell's branch end then decides.
+5. Only what remains is "failed", with its reason and the residual reached. A shape that was
    not found is "failed" even where the other shape holds the drop (the reason says so, with
    that shape's energy): not finding a state does not show that it does not exist.
 
@@ -49,6 +54,7 @@ import barrel
 
 from . import branch as br
 from . import levels as lv
+from . import trend as tr
 from .detachment import DETACH_START, DETACH_START_MAX, detachment_volume
 from .limits import limit
 from .meshsolve import TOPOLOGICAL, gravity_side, solve_mesh
@@ -74,6 +80,9 @@ UNLOCATED_MARGIN = 0.1
 #: any direct solve: the pendant fold was measured at Bo V_R = 1.02 x 4 pi (Bo 0.0218,
 #: theta 30 deg) and 1.3 x 4 pi (Bo 0.0044).
 HEAVY_FACTOR = 2.0
+#: The Bo route's second start, as a fraction of the scene's Bo, where the first
+#: (clam3d.branch.BOND_START) does not converge (_bond_route).
+BOND_RETRY = 0.005
 #: Without gravity the volume route starts from LIGHTER x the scene's volume, when that is
 #: at least LIGHTER_MIN [r^3].
 LIGHTER = 0.1
@@ -109,8 +118,10 @@ class _Answer:
 
     kind: "equilibrium" (``eq`` is it), "turned" (the shape turned into the other; ``eq`` the
     state that showed it, ``side`` where its liquid went), "ends" (its branch ends before the
-    scene; ``limit`` the located end, ``last`` the last state before it), "failed" (``eq`` the
-    best attempt). ``text`` says it in words.
+    scene; ``limit`` the located end, ``last`` the last state before it), "unstable" (the
+    state found, or the branch's last, is unstable: ``eq``), "failed" (``eq`` the best
+    attempt). ``text`` says it in words; ``started`` is False for a continuation whose start
+    did not converge.
     """
 
     kind: str
@@ -120,6 +131,7 @@ class _Answer:
     limit: object = None
     last: Equilibrium = None
     events: tuple = ()
+    started: bool = True
 
 
 def solve(scene, accuracy=None, options=None):
@@ -349,7 +361,16 @@ def _lighter_route(scene, run):
 
 
 def _bond_route(scene, run):
-    return _follow_route(scene, "bond", br.BOND_START * scene.bond, run)
+    """From a nearly weightless drop in Bo: BOND_START x Bo, and where that start does not
+    converge, BOND_RETRY x Bo (the sagged barrel of V_R 300 at theta 5 deg: its start at
+    Bo 0.005 has a contact line flattened onto the fiber, at 0.0005 it converges and the
+    branch goes on to 0.013)."""
+    answer = None
+    for fraction in (br.BOND_START, BOND_RETRY):
+        answer = _follow_route(scene, "bond", fraction * scene.bond, run)
+        if answer.started or run.left <= 0.0:
+            return answer
+    return answer
 
 
 def _angle_route(scene, run):
@@ -370,7 +391,8 @@ def _follow_route(scene, parameter, origin, run, known_end=None,
     working = run.working(start_scene)
     start = solve_mesh(start_scene, edge_length=working, max_time=min(br.STATE_TIME, run.left))
     if not start.converged or start.morphology != scene.shape:
-        return _Answer("failed", f"{label}: its start did not converge ({_short(start.reason, 160)})")
+        return _Answer("failed", f"{label}: its start did not converge "
+                       f"({_short(start.reason, 160)})", started=False)
     branch = br.follow(start_scene, parameter, target, start=start, edge_length=working,
                        max_time=run.left)
     states = len(branch.states)
@@ -401,7 +423,28 @@ def _follow_route(scene, parameter, origin, run, known_end=None,
             return past
         return _Answer("failed", f"{label}: {branch.reason}; located, the end ("
                        f"{_end_words(end, parameter)}) does not lie clearly before the scene")
+    seen = _heavy_trend(scene, branch, label)
+    if seen is not None:
+        return seen
     return _Answer("failed", f"{label}: {branch.reason}")
+
+
+def _heavy_trend(scene, branch, label):
+    """For a heavy drop (Bo V_R > HEAVY_FACTOR x 4 pi), what its barrel's branch that stopped
+    short shows (clam3d.trend): "turned" when its upper film drains away before the scene
+    (the clamshell then placed below the fiber), "unstable" when it is unstable all along;
+    else None."""
+    if scene.bond * scene.volume <= HEAVY_FACTOR * 4.0 * math.pi:
+        return None
+    film = tr.film_drains(scene, branch)
+    if film is not None:
+        return _Answer("turned", f"{label}: {film.text}", eq=film.last,
+                       side=tuple(gravity_side(scene)), events=(f"{label}: {film.text}",))
+    unstable = tr.unstable_throughout(scene, branch)
+    if unstable is not None:
+        return _Answer("unstable", f"{label}: {unstable.text}", eq=unstable.last,
+                       events=(f"{label}: {unstable.text}",))
+    return None
 
 
 def _stable_barrel(scene, eq, run):
@@ -474,6 +517,9 @@ def _heavy_end(scene, run):
         return None
     end = _volume_end(scene.shape, scene.contact_angle, scene.bond, run.left)
     past = _past_end(scene, end, "volume")
+    if past is None and end is not None and end.kind == "failed":
+        past = _heavy_trend(scene, end.branch, f"its branch in volume from "
+                                               f"{_volume_start(scene):.6g}")
     if past is None:
         return None
     return replace(past, text=f"Bo V_R = {scene.bond * scene.volume:.4g} is more than "
@@ -638,6 +684,8 @@ def _combine(scene, first, other):
         eq = other.eq
         if first.kind == "turned":
             lead = f"the {shape} {_verb(shape)} into this {twin}"
+        elif first.kind == "unstable":
+            lead = f"the {shape} is unstable here, the drop is this {twin}"
         else:
             lead = f"the {shape} does not exist here, the drop is this {twin}"
         return replace(eq, outcome=f"became {twin}", scene=scene,

@@ -87,7 +87,8 @@ def test_a_step_that_fails_with_upkeep_is_tried_again_without_it(monkeypatch):
                          parameter="volume", to=200.0, first=0.1, size=0.1 / 60.0,
                          keep_meshes=True, direction=1.0, sizing=None, calibration=math.nan,
                          mesh=None, value=100.0, current=start, states=[start] * 4,
-                         values=[97.0, 98.0, 99.0, 100.0], tail=[], solves=1, retrying=False)
+                         values=[97.0, 98.0, 99.0, 100.0], tail=[], solves=1, retrying=False,
+                         films=[math.nan] * 4)
     # the fourth state's step carries upkeep; its failure is no reason to end the branch
     assert walk.step() is None and tries == [True]
     assert walk.step() is None and tries == [True, False]
