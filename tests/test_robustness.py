@@ -201,10 +201,16 @@ REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/
     # just past that fold (37.97 +- 0.06): the coarse meshes hold it (their fold is at 38.92
     # at h = 0.52), the finer do not; never "converged" (~9 min)
     (38.5, 90.0, 0.1, "clamshell", "no equilibrium"),
-    # Bo V_R = 30: the pendant branch folds at V_R 97.5 +- 0.04; the sagging barrel's branch
-    # stops converging (its upper film drains) and the barrel is not found, but past its fold
-    # the clamshell falls off whatever the barrel does (~195 s alone in a process)
+    # Bo V_R = 30: the pendant branch folds at V_R 97.5 +- 0.04; past its fold the clamshell
+    # falls off whatever the barrel does (~195 s alone in a process)
     (300.0, 30.0, 0.1, "clamshell", "no equilibrium"),
+    # ... and the barrel's branch in Bo stops at 0.0131 with its upper film draining (1.83 to
+    # 0.19 thick, extrapolated to zero near 0.015): it turns into that clamshell, which
+    # falls off (clam3d.trend; ~110 s alone in a process)
+    (300.0, 30.0, 0.1, "barrel", "no equilibrium"),
+    # theta 150 deg: the barrel is unstable at every state of its branch in Bo (to 0.042),
+    # the clamshell's pendant branch folds at V_R 2.66 (~140 s)
+    (300.0, 150.0, 0.1, "barrel", "no equilibrium"),
 ]
 
 
