@@ -80,8 +80,8 @@ UNLOCATED_MARGIN = 0.1
 #: any direct solve: the pendant fold was measured at Bo V_R = 1.02 x 4 pi (Bo 0.0218,
 #: theta 30 deg) and 1.3 x 4 pi (Bo 0.0044).
 HEAVY_FACTOR = 2.0
-#: The Bo route's second start, as a fraction of the scene's Bo, where the first
-#: (clam3d.branch.BOND_START) does not converge (_bond_route).
+#: The Bo route's second start, as a fraction of the scene's Bo, where the route from the
+#: first (clam3d.branch.BOND_START) fails (_bond_route).
 BOND_RETRY = 0.005
 #: Without gravity the volume route starts from LIGHTER x the scene's volume, when that is
 #: at least LIGHTER_MIN [r^3].
@@ -120,8 +120,7 @@ class _Answer:
     state that showed it, ``side`` where its liquid went), "ends" (its branch ends before the
     scene; ``limit`` the located end, ``last`` the last state before it), "unstable" (the
     state found, or the branch's last, is unstable: ``eq``), "failed" (``eq`` the best
-    attempt). ``text`` says it in words; ``started`` is False for a continuation whose start
-    did not converge.
+    attempt). ``text`` says it in words.
     """
 
     kind: str
@@ -131,7 +130,6 @@ class _Answer:
     limit: object = None
     last: Equilibrium = None
     events: tuple = ()
-    started: bool = True
 
 
 def solve(scene, accuracy=None, options=None):
@@ -361,16 +359,19 @@ def _lighter_route(scene, run):
 
 
 def _bond_route(scene, run):
-    """From a nearly weightless drop in Bo: BOND_START x Bo, and where that start does not
-    converge, BOND_RETRY x Bo (the sagged barrel of V_R 300 at theta 5 deg: its start at
-    Bo 0.005 has a contact line flattened onto the fiber, at 0.0005 it converges and the
-    branch goes on to 0.013)."""
-    answer = None
+    """From a nearly weightless drop in Bo: BOND_START x Bo, and where that fails, BOND_RETRY
+    x Bo. Measured: the sagged barrel of V_R 300 at theta 5 deg, Bo 0.1 has its start at
+    Bo 0.005 flattened onto the fiber at the contact line, while from 0.0005 it converges and
+    the branch goes on to 0.013; the barrel of V_R 5 there stops converging at Bo 0.0053 from
+    0.005, while from 0.0005 its branch reaches 0.0076 and its contact lines meet on top
+    before 0.0082 (it turns into a clamshell)."""
+    tried = []
     for fraction in (br.BOND_START, BOND_RETRY):
         answer = _follow_route(scene, "bond", fraction * scene.bond, run)
-        if answer.started or run.left <= 0.0:
+        if answer.kind != "failed" or run.left <= 0.0:
             return answer
-    return answer
+        tried.append(answer.text)
+    return replace(answer, text="; ".join(tried))
 
 
 def _angle_route(scene, run):
@@ -392,7 +393,7 @@ def _follow_route(scene, parameter, origin, run, known_end=None,
     start = solve_mesh(start_scene, edge_length=working, max_time=min(br.STATE_TIME, run.left))
     if not start.converged or start.morphology != scene.shape:
         return _Answer("failed", f"{label}: its start did not converge "
-                       f"({_short(start.reason, 160)})", started=False)
+                       f"({_short(start.reason, 160)})")
     branch = br.follow(start_scene, parameter, target, start=start, edge_length=working,
                        max_time=run.left)
     states = len(branch.states)

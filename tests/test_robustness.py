@@ -189,10 +189,13 @@ REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/
     (300.0, 5.0, 0.01, "barrel", "converged"),
     # ... and the clamshell closes round the fiber into that barrel: the neighbours agree
     (300.0, 5.0, 0.01, "clamshell", "became barrel"),
-    # the sagging barrel's branch in Bo stops converging at ~0.019 and no route reaches
-    # Bo 0.05; a stable clamshell holds the drop, which is said, but the barrel was not
-    # found, and that is a failure (~70 s on a loaded machine)
-    (100.0, 20.0, 0.05, "barrel", "failed"),
+    # the direct solve from the weightless barrel turns: its contact lines meet (2 crossings);
+    # the sagging barrel's branch in Bo stops converging at ~0.019 (from 0.0025) and ~0.024
+    # (from 0.00025) without an end, so the turn stands and the clamshell placed below holds
+    # (12 s at 8b2e88a and 17 s now, quiet machine). On a loaded machine at an older commit
+    # the direct solve ended otherwise (stalled, not turned) and this read "failed" (~70 s):
+    # a solve cut by its time budget depends on the machine's load
+    (100.0, 20.0, 0.05, "barrel", "became clamshell"),
     # the barrel's branch in Bo rolls up on the way: the clamshell placed where its liquid
     # went holds (~9 min on a loaded machine)
     (5.0, 5.0, 0.01, "barrel", "became clamshell"),
@@ -328,3 +331,25 @@ def test_an_unstable_sagged_barrel_is_followed_from_larger_drops_to_a_stable_one
     assert eq.outcome == "converged" and eq.stable is True and eq.centroid[2] < 0.0
     assert eq.energy < direct.energy
     assert "branch of larger drops" in eq.reason and "found first is unstable" in eq.reason
+
+
+def test_the_bo_route_starts_again_from_a_lighter_drop_when_it_fails(monkeypatch):
+    # measured: the barrel of V_R 5 at theta 5 deg, Bo 0.1 stops converging at Bo 0.0053 from
+    # 0.005 x Bo, and from 0.0005 x Bo reaches 0.0076 where its contact lines meet on top
+    starts = []
+
+    def route(scene, parameter, origin, run, known_end=None, why=None):
+        starts.append(origin)
+        return outcomes._Answer("failed" if len(starts) == 1 else "turned", f"from {origin:g}")
+
+    monkeypatch.setattr(outcomes, "_follow_route", route)
+    run = outcomes._Run(None, {}, "barrel", math.inf)
+    scene = Scene(5.0, 5.0, bond=0.1, shape="barrel")
+    answer = outcomes._bond_route(scene, run)
+    assert answer.kind == "turned" and starts == pytest.approx([0.005, 0.0005])
+    # both fail: one failure that says what each start did
+    starts.clear()
+    monkeypatch.setattr(outcomes, "_follow_route", lambda scene, parameter, origin, run:
+                        starts.append(origin) or outcomes._Answer("failed", f"from {origin:g}"))
+    answer = outcomes._bond_route(scene, run)
+    assert answer.kind == "failed" and answer.text == "from 0.005; from 0.0005"
