@@ -21,9 +21,10 @@ of its last states then say what the barrel does on the way to the scene:
   (a film draining exponentially, at the last states' relative rate, would be down to
   exp(-FILM_MARGIN) = 5 % of its last thickness there).
 - **The barrel stays unstable** (unstable_throughout). At theta >= 90 deg no weightless
-  barrel is stable (barrel.rollup_volume); a barrel followed from a nearly weightless drop
-  whose every state is unstable, its lowest eigenvalue lower at the last state than at the
-  first, is no place for the drop to rest as far as it was followed.
+  barrel is stable (barrel.rollup_volume); a barrel followed in Bo from a nearly weightless
+  drop whose every state is unstable, its lowest eigenvalue lower at the last state than at
+  the first, is no place for the drop to rest as far as it was followed (measured at
+  theta 150 deg: README, "Outcomes").
 
 Either is evidence only for a heavy drop (the caller checks), where the clamshell's own
 branch end decides: past its located fold the drop falls off (outcome "no equilibrium").
@@ -116,10 +117,11 @@ def film_drains(scene, branch):
 
 
 def unstable_throughout(scene, branch):
-    """A Trend "unstable" when every state of ``branch`` (a barrel's, under gravity, whose
-    corrector failed) is unstable and its lowest eigenvalue ends lower than it started, else
-    None."""
-    if not _stopped_barrel(scene, branch) or len(branch.states) < 2:
+    """A Trend "unstable" when every state of ``branch`` (a barrel's in Bo from a nearly
+    weightless drop, under gravity across the fiber, whose corrector failed) is unstable and
+    its lowest eigenvalue ends lower than it started, else None."""
+    if not _stopped_barrel(scene, branch) or branch.parameter != "bond" or \
+            len(branch.states) < 2:
         return None
     lowest = [s.eigenvalues[0] if s.eigenvalues else math.nan for s in branch.states]
     if not all(x < -UNSTABLE_TOL for x in lowest) or not lowest[-1] <= lowest[0]:
