@@ -35,6 +35,8 @@ from .scene import Scene
 from .stability import stability_frame
 
 PARAMETERS = ("volume", "contact_angle", "bond")
+#: Each parameter's symbol in the reasons.
+SYMBOLS = {"volume": "V_R", "contact_angle": "theta", "bond": "Bo"}
 ENDS = ("reached", "lost stability", "fold", "topological change", "failed")
 
 #: Default first step, as a fraction of the parameter's value (volume, bond) or in degrees.

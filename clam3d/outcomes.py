@@ -651,7 +651,7 @@ def _past_unstable_fold(scene, end, branch, parameter):
 
 
 def _symbol(parameter):
-    return {"volume": "V_R", "bond": "Bo", "contact_angle": "theta"}[parameter]
+    return br.SYMBOLS[parameter]
 
 
 def _end_words(end, parameter):

@@ -71,16 +71,10 @@ class Trend:
     last: object
 
 
-def _symbol(parameter):
-    return {"volume": "V_R", "bond": "Bo", "contact_angle": "theta"}[parameter]
-
-
 def film_drains(scene, branch):
     """A Trend "film drains" when ``branch`` (a barrel's, under gravity across the fiber,
     whose corrector failed) shows its upper film draining away before ``scene``'s value of
     the branch's parameter, else None."""
-    from . import branch as br
-
     if not _stopped_barrel(scene, branch):
         return None
     values, films = list(branch.values), list(branch.films)
@@ -99,7 +93,7 @@ def film_drains(scene, branch):
     reach = end - values[-1]
     if reach == 0.0 or not (target - values[-1]) / reach > FILM_MARGIN:
         return None
-    s = _symbol(branch.parameter)
+    s = br.SYMBOLS[branch.parameter]
     up = -np.asarray(gravity_side(scene), dtype=np.float64)
     (v0, first, _), (v1, final, _) = branch.tail[0], branch.tail[-1]
     _, (a0, a1) = upper_film(first.vertices, first.faces, up)
@@ -126,16 +120,17 @@ def unstable_throughout(scene, branch):
     lowest = [s.eigenvalues[0] if s.eigenvalues else math.nan for s in branch.states]
     if not all(x < -UNSTABLE_TOL for x in lowest) or not lowest[-1] <= lowest[0]:
         return None
-    s = _symbol(branch.parameter)
+    s = br.SYMBOLS[branch.parameter]
     text = (f"the barrel is unstable at every state of its branch ({len(lowest)} states, "
             f"{s} = {branch.values[0]:.6g} to {branch.values[-1]:.6g}, lowest eigenvalue "
             f"{lowest[0]:.3g} to {lowest[-1]:.3g}, h = {branch.sizing.h:.3g}) until the branch "
             f"stops ({branch.reason[:160]}): no barrel to rest in as far as it was followed")
-    return Trend("unstable", text, math.nan, branch.tail[-1][1] if branch.tail else None)
+    return Trend("unstable", text, math.nan, branch.tail[-1][1])
 
 
 def _stopped_barrel(scene, branch):
-    g = np.asarray(scene.gravity, dtype=np.float64)
-    return (scene.shape == "barrel" and scene.bond > 0.0 and np.hypot(g[1], g[2]) > 1e-12
-            and branch is not None and branch.end == "failed" and not br.out_of_budget(branch)
+    # a branch exists only with no gravity along the fiber (clam3d.branch.check_parameter),
+    # so Bo > 0 is gravity across it
+    return (scene.shape == "barrel" and scene.bond > 0.0 and branch is not None
+            and branch.end == "failed" and not br.out_of_budget(branch)
             and len(branch.tail) >= 2)
