@@ -465,6 +465,8 @@ class _Walk:
                 self.size *= GROW
             return ("reached", f"{parameter} reached {self.to:g}", None, None) \
                 if target == self.to else None
+        if verdict == "lost stability" and self._jumped(eq, taken):
+            return None
         if verdict in ("lost stability", "topological change"):
             return (verdict, _end_reason(verdict, parameter, value, target, eq),
                     (value, target), eq)
@@ -488,6 +490,37 @@ class _Walk:
                       f"the square root of the distance ({reason})")
         return end, reason, bracket, None
 
+    def _jumped(self, eq, taken):
+        """Whether a loss of stability may be the corrector landing on another state: the
+        lowest eigenvalue went further below zero than it was above it (a crossing within
+        the step would have to be steeper than the branch came), while the step can still be
+        halved. Then the step is halved (True) and tried again; a crossing that remains
+        shows on the smaller step. Measured: the clamshell at theta 5 deg, Bo 0 from V_R
+        5.635 at h = 0.276 down in volume: at the default step the state at 4.11 had its
+        lowest eigenvalue at -1.72 after +1.5 (stored as a loss of stability at 4.09 +-
+        0.16; it had risen from 1.56 over the step before); at steps of 2 % the branch goes
+        on stable to V_R 3, lowest 1.4 to 2.2. A crossing is taken where the eigenvalue fell
+        over the last step and falls now by no more than JUMP_RATIO times that; a branch
+        with one state only needs the fall to be no more than the eigenvalue was."""
+        lowest = [st.eigenvalues[0] if st.eigenvalues else math.nan
+                  for st in self.states[-2:]]
+        before, after = lowest[-1], eq.eigenvalues[0]
+        size = 0.5 * min(self.size, abs(taken) / abs(self.value) if RELATIVE[self.parameter]
+                         else abs(taken))
+        if size < MIN_STEP_FRACTION * self.first:
+            return False
+        if len(lowest) == 2 and math.isfinite(lowest[0]):
+            # the fall within this step against the last step's (relative steps compared
+            # per unit of step taken)
+            fell = lowest[0] - before
+            jumped = (before - after) > JUMP_RATIO * max(fell, 0.0)
+        else:
+            jumped = -after > before
+        if not jumped:
+            return False
+        self.size, self.retrying = size, True
+        return True
+
     def _accept(self, target, eq, callback):
         self.retrying = False
         self.mesh = Mesh.from_faces(eq.vertices, eq.faces)
@@ -498,6 +531,11 @@ class _Walk:
         self.current, self.value = eq, target
         if callback is not None:
             callback(tuple(self.values), eq)
+
+
+#: A loss of stability within a step counts (Walk._jumped) when the lowest eigenvalue falls
+#: by no more than JUMP_RATIO times its fall over the step before; else the step is halved.
+JUMP_RATIO = 4.0
 
 
 def _correct(scene, guess, sizing, calibration, upkeep):

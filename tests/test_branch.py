@@ -547,3 +547,15 @@ def test_the_finer_level_never_asks_for_a_value_out_of_range():
     assert lim_mod._in_range("contact_angle", 185.0, 170.0) < 180.0
     assert lim_mod._in_range("contact_angle", -3.0, 5.0) > 0.0
     assert lim_mod._in_range("contact_angle", 42.0, 40.0) == 42.0
+
+
+def test_a_corrector_landing_on_another_state_is_not_a_loss_of_stability():
+    # theta 5 deg, Bo 0 (measured): from V_R 5.635 at h = 0.276 the default steps went
+    # 5.07 -> 4.56 -> 4.11, and the state at 4.11 had its lowest eigenvalue at -1.72 after
+    # +1.75 (rising along the branch); the map stored a loss of stability at 4.09. With the
+    # step halved on such a jump the branch goes on, stable, as it does at steps of 2 %.
+    scene = clam3d.Scene(5.635, 5.0, shape="clamshell")
+    branch = follow(scene, "volume", 4.0, edge_length=0.276)
+    assert branch.end == "reached", branch.reason
+    assert all(st.eigenvalues[0] > 0.5 for st in branch.states)
+    assert min(branch.values) == pytest.approx(4.0)
