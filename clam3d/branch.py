@@ -491,17 +491,16 @@ class _Walk:
         return end, reason, bracket, None
 
     def _jumped(self, eq, taken):
-        """Whether a loss of stability may be the corrector landing on another state: the
-        lowest eigenvalue went further below zero than it was above it (a crossing within
-        the step would have to be steeper than the branch came), while the step can still be
-        halved. Then the step is halved (True) and tried again; a crossing that remains
-        shows on the smaller step. Measured: the clamshell at theta 5 deg, Bo 0 from V_R
-        5.635 at h = 0.276 down in volume: at the default step the state at 4.11 had its
-        lowest eigenvalue at -1.72 after +1.5 (stored as a loss of stability at 4.09 +-
-        0.16; it had risen from 1.56 over the step before); at steps of 2 % the branch goes
-        on stable to V_R 3, lowest 1.4 to 2.2. A crossing is taken where the eigenvalue fell
-        over the last step and falls now by no more than JUMP_RATIO times that; a branch
-        with one state only needs the fall to be no more than the eigenvalue was."""
+        """Whether a loss of stability may be the corrector landing on another state rather
+        than a crossing on this branch: the lowest eigenvalue fell within the step by more
+        than JUMP_RATIO times its fall over the step before (or rose then); on a branch with
+        one state, it fell further below zero than it was above it. While the step can still
+        be halved, it is (True) and tried again; a crossing that remains on the smaller steps
+        is taken. Measured: the clamshell at theta 5 deg, Bo 0 from V_R 5.635 at h = 0.276
+        down in volume: at the default step the state at 4.11 had its lowest eigenvalue at
+        -1.72 after +1.75 (stored as a loss of stability at 4.09 +- 0.16; it had risen from
+        1.56 over the step before); at steps of 2 % the branch goes on stable to V_R 3,
+        lowest 1.4 to 2.2."""
         lowest = [st.eigenvalues[0] if st.eigenvalues else math.nan
                   for st in self.states[-2:]]
         before, after = lowest[-1], eq.eigenvalues[0]
@@ -510,8 +509,8 @@ class _Walk:
         if size < MIN_STEP_FRACTION * self.first:
             return False
         if len(lowest) == 2 and math.isfinite(lowest[0]):
-            # the fall within this step against the last step's (relative steps compared
-            # per unit of step taken)
+            # the fall within this step against the fall over the step before (a step is
+            # at most GROW times the one before it, so a steady crossing passes)
             fell = lowest[0] - before
             jumped = (before - after) > JUMP_RATIO * max(fell, 0.0)
         else:
