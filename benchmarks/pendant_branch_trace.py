@@ -23,13 +23,14 @@ import clam3d
 from clam3d import branch as br
 
 
-def top_gap_deg(vertices):
-    """Angle [deg] from the top of the fiber (+z) to the nearest contact vertex."""
-    rho = np.hypot(vertices[:, 1], vertices[:, 2])
-    on = np.abs(rho - 1.0) < 1e-9
-    phi = np.arctan2(vertices[on, 2], vertices[on, 1])
+def top_gap_deg(eq):
+    """Angle [deg] from the top of the fiber (+z) to the nearest vertex of the contact line."""
+    if not eq.contact_loops:
+        return float("nan")
+    v = eq.vertices[np.concatenate(eq.contact_loops)]
+    phi = np.arctan2(v[:, 2], v[:, 1])
     d = np.abs((phi - 0.5 * np.pi + np.pi) % (2.0 * np.pi) - np.pi)
-    return float(np.degrees(d.min())) if d.size else float("nan")
+    return float(np.degrees(d.min()))
 
 
 def main():
@@ -50,7 +51,7 @@ def main():
 
     def show(values, eq):
         lam = ", ".join(f"{x:.4g}" for x in (eq.eigenvalues or ())[:3])
-        print(f"| {values[-1]:.2f} | {eq.pressure:.5f} | {lam} | {top_gap_deg(eq.vertices):.1f} "
+        print(f"| {values[-1]:.2f} | {eq.pressure:.5f} | {lam} | {top_gap_deg(eq):.1f} "
               f"| {eq.length:.2f} |", flush=True)
 
     branch = br.follow(scene, "volume", args.to, start=start, edge_length=args.edge_length,

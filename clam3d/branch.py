@@ -465,7 +465,9 @@ class _Walk:
                 self.size *= GROW
             return ("reached", f"{parameter} reached {self.to:g}", None, None) \
                 if target == self.to else None
-        if verdict == "lost stability" and self._jumped(eq, taken):
+        if verdict == "lost stability" and self._jumped(eq) and self._halve(taken):
+            # try the smaller step: a crossing that remains on it is taken
+            self.retrying = True
             return None
         if verdict in ("lost stability", "topological change"):
             return (verdict, _end_reason(verdict, parameter, value, target, eq),
@@ -474,11 +476,8 @@ class _Walk:
         if upkeep and parameter in RETRY_WITHOUT_UPKEEP:
             # the upkeep, not the step, may be what failed: the same step again without it
             return None
-        # the corrector failed: half the step actually taken (the predictor may have
-        # shortened it already)
-        self.size = 0.5 * min(self.size, abs(taken) / abs(value) if RELATIVE[parameter]
-                              else abs(taken))
-        if self.size >= MIN_STEP_FRACTION * self.first:
+        # the corrector failed
+        if self._halve(taken):
             return None
         end, bracket, k = _no_solution(self.states, self.values, parameter, value, target)
         reason = (f"no {scene.shape} converged beyond {parameter} = {value:.6g} "
@@ -490,35 +489,34 @@ class _Walk:
                       f"the square root of the distance ({reason})")
         return end, reason, bracket, None
 
-    def _jumped(self, eq, taken):
-        """Whether a loss of stability may be the corrector landing on another state rather
-        than a crossing on this branch: the lowest eigenvalue fell within the step by more
-        than JUMP_RATIO times its fall over the step before (or rose then); on a branch with
-        one state, it fell further below zero than it was above it. While the step can still
-        be halved, it is (True) and tried again; a crossing that remains on the smaller steps
-        is taken. Measured: the clamshell at theta 5 deg, Bo 0 from V_R 5.635 at h = 0.276
-        down in volume: at the default step the state at 4.11 had its lowest eigenvalue at
-        -1.72 after +1.75 (stored as a loss of stability at 4.09 +- 0.16; it had risen from
-        1.56 over the step before); at steps of 2 % the branch goes on stable to V_R 3,
-        lowest 1.4 to 2.2."""
-        lowest = [st.eigenvalues[0] if st.eigenvalues else math.nan
-                  for st in self.states[-2:]]
-        before, after = lowest[-1], eq.eigenvalues[0]
+    def _halve(self, taken):
+        """Halve the step actually taken (the predictor may have shortened it already);
+        False, the size unchanged, when that would go below MIN_STEP_FRACTION of the first."""
         size = 0.5 * min(self.size, abs(taken) / abs(self.value) if RELATIVE[self.parameter]
                          else abs(taken))
         if size < MIN_STEP_FRACTION * self.first:
             return False
+        self.size = size
+        return True
+
+    def _jumped(self, eq):
+        """Whether a loss of stability may be the corrector landing on another state rather
+        than a crossing on this branch: the lowest eigenvalue fell within the step by more
+        than JUMP_RATIO times its fall over the step before (or rose then); on a branch with
+        one state, it fell further below zero than it was above it. The step is then halved
+        and tried again (Walk.step). Measured: the clamshell at theta 5 deg, Bo 0 from V_R
+        5.635 at h = 0.276 down in volume: at the default step the state at 4.11 had its
+        lowest eigenvalue at -1.72 after +1.75 (stored as a loss of stability at 4.09 +-
+        0.16; it had risen from 1.56 over the step before); at steps of 2 % the branch goes
+        on stable to V_R 3, lowest 1.4 to 2.2."""
+        lowest = [st.eigenvalues[0] if st.eigenvalues else math.nan
+                  for st in self.states[-2:]]
+        before, after = lowest[-1], eq.eigenvalues[0]
         if len(lowest) == 2 and math.isfinite(lowest[0]):
             # the fall within this step against the fall over the step before (a step is
             # at most GROW times the one before it, so a steady crossing passes)
-            fell = lowest[0] - before
-            jumped = (before - after) > JUMP_RATIO * max(fell, 0.0)
-        else:
-            jumped = -after > before
-        if not jumped:
-            return False
-        self.size, self.retrying = size, True
-        return True
+            return (before - after) > JUMP_RATIO * max(lowest[0] - before, 0.0)
+        return -after > before
 
     def _accept(self, target, eq, callback):
         self.retrying = False
@@ -532,7 +530,7 @@ class _Walk:
             callback(tuple(self.values), eq)
 
 
-#: A loss of stability within a step counts (Walk._jumped) when the lowest eigenvalue falls
+#: A loss of stability within a step counts (_Walk._jumped) when the lowest eigenvalue falls
 #: by no more than JUMP_RATIO times its fall over the step before; else the step is halved.
 JUMP_RATIO = 4.0
 
