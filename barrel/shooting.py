@@ -292,6 +292,41 @@ def _angle_readout(n, c, theta, p, ode_rtol, hit):
     return hit, sol.nfev
 
 
+def _refine_at_angle(n, c, theta, p, ode_rtol, hit, stop):
+    """Pressure at which the crossing phi = theta lies on the fiber (near-tangent contacts).
+
+    Near tangency the score cos(phi) - cos(theta) at r = 1 is the curvature |p - cos(theta)|
+    times the gap between fiber and neck, and for thin drops (n - 1 << 1) the curvature is
+    small and the outputs move by ~ gap / (n - 1): a score at the iteration's tolerance can
+    leave a relative error of hundreds of rtol (theta = 0, n = 1.13: 13 rtol in the volume).
+    Here the unknown is instead the signed gap r - 1 at phi = theta, linear in p, solved by
+    secant to ``stop * min(1, n - 1)``. Returns (p, end state, |gap|, shots, nfev); the end
+    state is ``hit`` (and the gap infinite) if the crossing is never found.
+    """
+    tol = stop * min(1.0, n - 1.0)
+    state, nfev = _angle_readout(n, c, theta, p, ode_rtol, None)
+    if state is None:
+        return p, hit, math.inf, 1, nfev
+    best = (abs(state[0]), p, state)
+    p_prev = u_prev = None
+    shots = 1
+    while best[0] > tol and shots < MAX_ITERATIONS // 4:
+        u = state[0]
+        if p_prev is None or u == u_prev:
+            p_new = p * (1.0 + SECANT_FIRST_STEP)
+        else:
+            p_new = p - u * (p - p_prev) / (u - u_prev)
+        p_prev, u_prev, p = p, u, p_new
+        state, fev = _angle_readout(n, c, theta, p, ode_rtol, None)
+        nfev += fev
+        shots += 1
+        if state is None:
+            break
+        if abs(state[0]) < best[0]:
+            best = (abs(state[0]), p, state)
+    return best[1], best[2], best[0], shots, nfev
+
+
 def _loop_or_void(s, y):
     """Zero when the tangent turns past 180 deg or the meridian reaches the axis."""
     return min(math.pi - y[2], 1.0 + y[0])
@@ -341,8 +376,11 @@ def _shoot_one(n, theta, rtol, ode_rtol, guess):
 
     score, p, state = best
     if math.sin(theta) < TANGENT_RATIO * abs(p - c):
-        state, fev = _angle_readout(n, c, theta, p, ode_rtol, state)
+        p, state, gap, shots, fev = _refine_at_angle(n, c, theta, p, ode_rtol, state, stop)
+        iterations += shots
         nfev += fev
+        # The gap, not the score, is what the outputs' accuracy hangs on here.
+        score, resolved = gap / min(1.0, n - 1.0), False
     elif state is None and best_hit is not None:
         score, p, state = best_hit
     if state is None:

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from barrel.elliptic import from_apex, from_thickness
@@ -145,6 +145,9 @@ def test_bad_input(kwargs, words):
     log_eps=st.floats(min_value=-3.0, max_value=3.0),
     theta=st.floats(min_value=0.0, max_value=179.9),
 )
+# Drawn once in CI: a thin barrel wetting the fiber completely (neck tangent to it), whose
+# volume was off by 12.7 rtol while the pressure iteration scored cos(phi) - cos(theta).
+@example(log_eps=-0.875, theta=0.0)
 def test_property_matches_closed_form(log_eps, theta):
     # Anywhere in the range: converged, finite, within the acceptance factor at rtol = 1e-8.
     rtol = 1e-8
