@@ -14,7 +14,17 @@ fall by 3.9 to 4.0 per halving from the coarsest level on). From levels q_0 (coa
   the asymptotic range (ASYMPTOTIC_ORDER); with two levels only, the energy's difference is
   checked against the a-priori error model (energy_model) instead. Where the check fails the
   estimate is the conservative bound |q_k - q_{k-1}| (what a sequence converging at least
-  linearly can still move), no extrapolation, and the record says so.
+  linearly can still move; for a monotone one converging more slowly, at an observed order
+  0 < p < 1, the geometric tail |q_k - q_{k-1}| / (2^p - 1)), no extrapolation, and the
+  record says so;
+- except where four or more levels show first-order convergence (the differences halving:
+  the last two observed orders within FIRST_ORDER, and the first-order extrapolations
+  R1_k = q_k + (q_k - q_{k-1}) settling): then R1_k is the value and |R1_k - R1_{k-1}| its
+  error, the same at-least-linear bound one order up. The energy of small contact angles on
+  clamshells converges so (theta 5 deg, V_R 5: its differences fall by 2.42, 2.19, 2.02 per
+  halving, the barrel of the same scene's by 4.0). One order in the band is not enough: that
+  clamshell's wetted length falls by 1.70, 2.06, then 3.03, and its R1 from the first four
+  levels (6.821 +- 0.004) misses the fifth's (6.800).
 
 The a-priori model, relative energy error ~ C (h / s)^2 with s the drop's size, plans the
 levels and judges two-level estimates; the a-posteriori estimates decide the answer.
@@ -34,6 +44,9 @@ MAX_ACCURACY = 0.1
 ORDER = 2.0
 #: Observed orders accepted as "in the asymptotic range".
 ASYMPTOTIC_ORDER = (1.6, 2.4)
+#: Observed orders taken as first-order convergence (on four levels or more), the same
+#: +-20 % about the order as ASYMPTOTIC_ORDER.
+FIRST_ORDER = (0.8, 1.2)
 #: |R_k - R_{k-1}| / RICHARDSON_DIVISOR estimates the error of R_k. An h^4 remainder gives
 #: exactly 15, an h^3 remainder 7; on 20 exact barrels |R_k - R_{k-1}| / 15 was 0.6 to 0.93
 #: times the true error (a mix), so 10 sits between the two pure cases.
@@ -133,13 +146,44 @@ def richardson(values, model_difference=None, extrapolate=True):
     order = math.log2(abs(d_prev / d)) if d != 0.0 and d_prev != 0.0 else math.nan
     asymptotic = bool(d * d_prev > 0.0 and ASYMPTOTIC_ORDER[0] <= order <= ASYMPTOTIC_ORDER[1])
     if not asymptotic:
-        return LevelEstimate(q[-1], abs(d), False, order, False)
+        first = _first_order(q, order) if extrapolate else None
+        return first or LevelEstimate(q[-1], _bound(d, d_prev, order), False, order, False)
     r = q[-1] + d / ratio
     r_prev = q[-2] + d_prev / ratio
     r_error = abs(r - r_prev) / RICHARDSON_DIVISOR
     if extrapolate and r_error < raw_error:
         return LevelEstimate(r, r_error, True, order, True)
     return LevelEstimate(q[-1], raw_error, False, order, True)
+
+
+def _bound(d, d_prev, order):
+    """Conservative error of the finest level where the levels are not in the h^2 range.
+
+    |d| = |q_k - q_{k-1}| is what a sequence converging at least linearly can still move; a
+    monotone sequence converging more slowly (observed order 0 < p < 1) can move the tail
+    of a geometric series at its own ratio, |d| / (2^p - 1). (The V_R 5, theta 5 deg
+    clamshell's thickness converges at p ~ 0.5: |d| alone would be half its remaining error.)
+    """
+    if d * d_prev > 0.0 and 0.0 < order < 1.0:
+        return abs(d) / (2.0**order - 1.0)
+    return abs(d)
+
+
+def _first_order(q, order):
+    """First-order Richardson estimate of levels q (coarsest first), or None where the levels
+    do not show first-order convergence (see the module docstring)."""
+    if len(q) < 4 or not FIRST_ORDER[0] <= order <= FIRST_ORDER[1]:
+        return None
+    d = [b - a for a, b in zip(q[-4:-1], q[-3:])]
+    if not (d[0] * d[1] > 0.0 and d[1] * d[2] > 0.0):
+        return None
+    if not FIRST_ORDER[0] <= math.log2(abs(d[0] / d[1])) <= FIRST_ORDER[1]:
+        return None
+    r = [qk + dk for qk, dk in zip(q[-3:], d)]
+    change, change_prev = abs(r[2] - r[1]), abs(r[1] - r[0])
+    if not (change < change_prev and change < abs(d[2])):
+        return None
+    return LevelEstimate(r[2], change, True, order, True)
 
 
 def estimate_levels(scene, levels, requested=None, extrapolate=True):
@@ -193,7 +237,11 @@ def _describe(h, energy, extrapolated):
     if len(h) < 2:
         return f"one level (h = {levels}): no a-posteriori estimate"
     how = ("Richardson extrapolation" if energy.extrapolated else "finest level")
-    if energy.asymptotic is False:
+    first = energy.order is not None and FIRST_ORDER[0] <= energy.order <= FIRST_ORDER[1]
+    if energy.extrapolated and first:
+        how = (f"first-order Richardson extrapolation (observed order {energy.order:.2f}; "
+               "error |R1_k - R1_k-1|)")
+    elif energy.asymptotic is False:
         seen = (f"observed order {energy.order:.2f}" if energy.order is not None else
                 "two levels off the error model")
         how += (f"; levels not yet in the asymptotic range ({seen}): conservative bound "

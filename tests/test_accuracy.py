@@ -39,9 +39,39 @@ def test_richardson_says_when_the_levels_are_not_asymptotic():
     est = acc.richardson(q)
     assert est.asymptotic is False and not est.extrapolated
     assert est.error == pytest.approx(abs(q[-1] - q[-2]))
+    # slower than linear (order 0.5, monotone): the geometric tail |q_k - q_k-1| / (2^0.5 - 1),
+    # which here is the true error exactly
+    q = [10.0 + 0.3 * h**0.5 for h in (0.4, 0.2, 0.1)]
+    est = acc.richardson(q)
+    assert est.asymptotic is False and est.error == pytest.approx(abs(q[-1] - 10.0))
     # oscillating levels likewise
     est = acc.richardson([10.0, 10.1, 10.05])
     assert est.asymptotic is False
+
+
+def test_first_order_levels_are_extrapolated_once_four_show_it():
+    # q = 10 + 0.3 h + 0.5 h^2: differences halving (order -> 1). Until the last two observed
+    # orders are both within FIRST_ORDER (1.42, 1.26, 1.15, 1.08 here), the conservative bound;
+    # then the first-order extrapolation R1 = q_k + (q_k - q_k-1), its error |R1_k - R1_k-1|
+    # (an h^2 remainder: 3 x the true error), never below it.
+    q = [10.0 + 0.3 * h + 0.5 * h**2 for h in 0.4 / 2.0 ** np.arange(7)]
+    for count in (3, 4, 5):
+        assert not acc.richardson(q[:count]).extrapolated
+    for count in (6, 7):
+        est = acc.richardson(q[:count])
+        assert est.extrapolated and est.asymptotic and acc.FIRST_ORDER[0] <= est.order <= 1.2
+        assert est.value == pytest.approx(2.0 * q[count - 1] - q[count - 2])
+        true = abs(est.value - 10.0)
+        assert true <= est.error == pytest.approx(3.0 * true, rel=0.05)
+        assert est.error < abs(q[count - 1] - q[count - 2])
+    # differences halving (orders 1.0, 1.05) whose extrapolations do not settle (R1 changes
+    # by 0, then by 1e-3) keep the conservative bound
+    wild = [10.12, 10.06, 10.03, 10.0155]
+    est = acc.richardson(wild)
+    assert acc.FIRST_ORDER[0] <= est.order <= acc.FIRST_ORDER[1]
+    assert not est.extrapolated and est.error == pytest.approx(abs(wild[-1] - wild[-2]))
+    # and a fixed edge length (extrapolate=False) reports the finest level with the bound
+    assert acc.richardson(q, extrapolate=False).value == q[-1]
 
 
 def test_two_levels_are_checked_against_the_model():
