@@ -101,7 +101,8 @@ class ShotBarrel:
         the better-conditioned crossing phi = theta (residual = 0); see ``shoot``
     converged : whether the shooting met the contact-line condition to the ODE's resolution:
         |cos(phi) - cos(theta)| <= rtol at r = 1, or a pressure bracket narrower than
-        rtol / 10 relative [bool]
+        rtol / 10 relative; for near-tangent contacts, the point phi = theta within
+        rtol min(1, n - 1) of the fiber [bool]
     iterations : number of ODE integrations (shots) [-]
     nfev : total right-hand-side evaluations over all shots [-]
     wall_time : wall-clock time of the solve [s]
@@ -170,8 +171,9 @@ def shoot(n, contact_angle, rtol=1e-10, pressure_guess=None):
     Near theta = 0 and 180 deg the meridian meets the fiber almost tangentially and the
     crossing r = 1 is ill-conditioned (a residual delta moves it by ~ sqrt(delta)). Wherever
     sin(theta) < TANGENT_RATIO |p - cos(theta)|, the quantities are therefore read on the
-    converged shot at the crossing phi = theta instead, whose slope is p - cos(theta);
-    ``radius_residual`` then reports how far from r = 1 that point is.
+    converged shot at the crossing phi = theta instead, whose slope is p - cos(theta), and
+    the pressure is refined until that point lies on the fiber (the gap r - 1 there, linear in
+    p, solved by secant); ``radius_residual`` then reports how far from r = 1 it is.
 
     References
     ----------
