@@ -265,7 +265,7 @@ def _integrate(n, c, p, rtol):
     return -1.0 - c - u, None, sol.nfev
 
 
-def _angle_readout(n, c, theta, p, ode_rtol, hit):
+def _angle_readout(n, c, theta, p, ode_rtol):
     """End state where phi = theta on the shot at pressure p (for near-tangent contacts).
 
     Where the meridian meets the fiber almost tangentially (theta -> 0 or 180 deg), the
@@ -273,8 +273,7 @@ def _angle_readout(n, c, theta, p, ode_rtol, hit):
     ~ sqrt(delta) along the meridian. The crossing phi = theta is then the well-conditioned
     one, its slope being dphi/ds = p - cos(theta) at the contact line, against dr/ds = -sin(theta)
     for the other. At theta = 0 this is the neck, which a shot at the converged pressure may
-    reach just outside the fiber. ``hit`` (the end state at r = 1, or None) is returned if
-    the crossing is not found.
+    reach just outside the fiber. The end state is None if the crossing is not found.
     """
     eps = n - 1.0
     scale = np.array([eps, eps, 1.0, eps * eps * (n + 1.0), n * eps, n * eps])
@@ -291,7 +290,7 @@ def _angle_readout(n, c, theta, p, ode_rtol, hit):
     )
     if len(sol.t_events[0]):
         return sol.y_events[0][0], sol.nfev
-    return hit, sol.nfev
+    return None, sol.nfev
 
 
 def _refine_at_angle(n, c, theta, p, ode_rtol, hit, stop):
@@ -302,31 +301,32 @@ def _refine_at_angle(n, c, theta, p, ode_rtol, hit, stop):
     small and the outputs move by ~ gap / (n - 1): a score at the iteration's tolerance can
     leave a relative error of hundreds of rtol (theta = 0, n = 1.13: 13 rtol in the volume).
     Here the unknown is instead the signed gap r - 1 at phi = theta, linear in p, solved by
-    secant to ``stop * min(1, n - 1)``. Returns (p, end state, |gap|, shots, nfev); the end
-    state is ``hit`` (and the gap infinite) if the crossing is never found.
+    secant to ``stop * min(1, n - 1)``. Returns (p, end state, score, shots, nfev), the score
+    being |gap| / min(1, n - 1), on the scale of ``stop``; the end state is ``hit`` (and the
+    score infinite) if the crossing is never found.
     """
-    tol = stop * min(1.0, n - 1.0)
-    state, nfev = _angle_readout(n, c, theta, p, ode_rtol, None)
+    scale = min(1.0, n - 1.0)
+    state, nfev = _angle_readout(n, c, theta, p, ode_rtol)
     if state is None:
         return p, hit, math.inf, 1, nfev
     best = (abs(state[0]), p, state)
     p_prev = u_prev = None
     shots = 1
-    while best[0] > tol and shots < MAX_ITERATIONS // 4:
+    while best[0] > stop * scale and shots < MAX_ITERATIONS // 4:
         u = state[0]
         if p_prev is None or u == u_prev:
             p_new = p * (1.0 + SECANT_FIRST_STEP)
         else:
             p_new = p - u * (p - p_prev) / (u - u_prev)
         p_prev, u_prev, p = p, u, p_new
-        state, fev = _angle_readout(n, c, theta, p, ode_rtol, None)
+        state, fev = _angle_readout(n, c, theta, p, ode_rtol)
         nfev += fev
         shots += 1
         if state is None:
             break
         if abs(state[0]) < best[0]:
             best = (abs(state[0]), p, state)
-    return best[1], best[2], best[0], shots, nfev
+    return best[1], best[2], best[0] / scale, shots, nfev
 
 
 def _loop_or_void(s, y):
@@ -378,11 +378,11 @@ def _shoot_one(n, theta, rtol, ode_rtol, guess):
 
     score, p, state = best
     if math.sin(theta) < TANGENT_RATIO * abs(p - c):
-        p, state, gap, shots, fev = _refine_at_angle(n, c, theta, p, ode_rtol, state, stop)
+        # the gap, not the cosine mismatch, is what the outputs' accuracy hangs on here
+        p, state, score, shots, fev = _refine_at_angle(n, c, theta, p, ode_rtol, state, stop)
         iterations += shots
         nfev += fev
-        # The gap, not the score, is what the outputs' accuracy hangs on here.
-        score, resolved = gap / min(1.0, n - 1.0), False
+        resolved = False
     elif state is None and best_hit is not None:
         score, p, state = best_hit
     if state is None:

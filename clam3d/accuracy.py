@@ -172,18 +172,23 @@ def _bound(d, d_prev, order):
 def _first_order(q, order):
     """First-order Richardson estimate of levels q (coarsest first), or None where the levels
     do not show first-order convergence (see the module docstring)."""
-    if len(q) < 4 or not FIRST_ORDER[0] <= order <= FIRST_ORDER[1]:
+    if len(q) < 4 or not _first_order_band(order):
         return None
     d = [b - a for a, b in zip(q[-4:-1], q[-3:])]
     if not (d[0] * d[1] > 0.0 and d[1] * d[2] > 0.0):
         return None
-    if not FIRST_ORDER[0] <= math.log2(abs(d[0] / d[1])) <= FIRST_ORDER[1]:
+    if not _first_order_band(math.log2(abs(d[0] / d[1]))):
         return None
     r = [qk + dk for qk, dk in zip(q[-3:], d)]
     change, change_prev = abs(r[2] - r[1]), abs(r[1] - r[0])
     if not (change < change_prev and change < abs(d[2])):
         return None
     return LevelEstimate(r[2], change, True, order, True)
+
+
+def _first_order_band(order):
+    """Whether an observed order counts as first-order convergence (FIRST_ORDER)."""
+    return order is not None and FIRST_ORDER[0] <= order <= FIRST_ORDER[1]
 
 
 def estimate_levels(scene, levels, requested=None, extrapolate=True):
@@ -237,8 +242,9 @@ def _describe(h, energy, extrapolated):
     if len(h) < 2:
         return f"one level (h = {levels}): no a-posteriori estimate"
     how = ("Richardson extrapolation" if energy.extrapolated else "finest level")
-    first = energy.order is not None and FIRST_ORDER[0] <= energy.order <= FIRST_ORDER[1]
-    if energy.extrapolated and first:
+    # an extrapolated value at an order in the first-order band is _first_order's (the h^2
+    # Richardson needs ASYMPTOTIC_ORDER)
+    if energy.extrapolated and _first_order_band(energy.order):
         how = (f"first-order Richardson extrapolation (observed order {energy.order:.2f}; "
                "error |R1_k - R1_k-1|)")
     elif energy.asymptotic is False:
