@@ -32,6 +32,18 @@ eigenvectors only in the limit h -> 0, so they are handled in two ways:
   (M-orthogonal to every s), so a symmetry can never be counted, even where it mixes with a
   physical mode of nearly the same eigenvalue.
 
+Grid modes. A mode confined to one or two vertices is the mesh's, not the liquid's: a
+continuum mode spreads over the surface, and the participation ratio of its eigenvector
+(1 / sum w_i^2, w_i = a_i v_i^2 / sum a v^2: the number of vertices that carry it) grows with
+the mesh. Measured at theta 5 deg, Bo 0.1 on the pendant clamshell's branch (h = 0.52, 860
+vertices): an eigenvalue -2.89 whose mode sits on one contact vertex (participation 1.1),
+which appeared between V_R 109.10 and 109.37 with the rest of the spectrum unchanged (0.264,
+0.435, 0.654 -> 0.270, 0.442, 0.662) and was read as the branch losing stability; on the same
+branch at uniform h = 0.52 the lowest eigenvalue, 0.19 to 0.23, is such a mode (participation
+1.5), the smooth modes starting at 1.15 (participation 28 and more). Modes carried by fewer
+than GRID_MODE_VERTICES vertices are reported in ``grid_modes`` and left out of
+``eigenvalues`` and of the verdict.
+
 Solver: shift-invert Lanczos (scipy eigsh) on the bordered system
 [[H - sigma M, b], [b^T, 0]] factorised once by sparse LU (eigenvalues nearest sigma = SIGMA,
 below the spectrum's bottom, come first); the extra constraints M s are added by a Schur
@@ -69,6 +81,12 @@ NEGLIGIBLE_MODE = 0.02
 MIN_LIFT = 0.05
 #: Constrained problems smaller than this are solved densely.
 DENSE_BELOW = 400
+#: A mode carried by fewer vertices than this (participation ratio, see "Grid modes") is a
+#: grid mode. Measured: grid modes 1.1 and 1.5; the smooth modes of the same meshes 7.9 and
+#: more (most above 25).
+GRID_MODE_VERTICES = 3.0
+#: Eigenpairs computed beyond ``count`` so that grid modes leave ``count`` smooth ones.
+GRID_EXTRA = 4
 
 
 @dataclass(frozen=True)
@@ -83,6 +101,10 @@ class Stability:
         No eigenvalue below -tol.
     tol : float
         The threshold used [gamma / r^2].
+    grid_modes : tuple of (float, float)
+        (eigenvalue, participation) of each mode carried by fewer than GRID_MODE_VERTICES
+        vertices among those computed: the mesh's, left out of ``eigenvalues`` and of
+        ``stable`` ("Grid modes" above) [gamma / r^2, vertices].
     symmetry : dict
         Eigenvalue of each exact symmetry mode ("translation x", "rotation x") as the
         discrete pencil has it, symmetries left in [gamma / r^2]: the image of an exact zero,
@@ -99,6 +121,7 @@ class Stability:
     tol: float
     symmetry: dict
     overlap: dict
+    grid_modes: tuple = ()
 
 
 def stability_frame(mesh, carry=True):
@@ -216,10 +239,11 @@ def stability(mesh, energy, pressure, count=DEFAULT_COUNT, tol=STABLE_TOL, carry
     images = np.column_stack([areas * s for s in modes.values()]) if modes else np.zeros((n, 0))
     count = int(min(count, n - 1 - len(modes) - 2))
     wanted = count + len(modes)
+    computed = int(min(count + GRID_EXTRA, n - 1 - len(modes) - 2))
     if n - 1 - len(modes) <= DENSE_BELOW:
         dense = h.toarray()
         with_modes, vectors = _dense(dense, areas, volume, wanted)
-        kept, _ = _dense(dense, areas, np.column_stack([volume, images]), count)
+        kept, kept_vectors = _dense(dense, areas, np.column_stack([volume, images]), computed)
     else:
         mass = sp.diags(areas, format="csc")
         lu = factor(sp.bmat([[h - SIGMA * mass, sp.csc_matrix(volume)],
@@ -228,8 +252,9 @@ def stability(mesh, energy, pressure, count=DEFAULT_COUNT, tol=STABLE_TOL, carry
         def solve(rhs):  # (H - sigma M)^-1 on the volume-preserving space
             return lu.solve(np.concatenate([rhs, np.zeros(1)]))[:n]
 
-        with_modes, vectors = _lanczos(h, mass, solve, wanted, vectors=True)
-        kept = with_modes
+        with_modes, vectors = _lanczos(h, mass, solve, wanted if modes else computed,
+                                       vectors=True)
+        kept, kept_vectors = with_modes, vectors
         if modes:
             z = np.column_stack([solve(c) for c in images.T])
             schur = images.T @ z
@@ -238,11 +263,36 @@ def stability(mesh, energy, pressure, count=DEFAULT_COUNT, tol=STABLE_TOL, carry
                 x = solve(rhs)
                 return x - z @ np.linalg.solve(schur, images.T @ x)
 
-            kept, _ = _lanczos(h, mass, solve_kept, count)
+            kept, kept_vectors = _lanczos(h, mass, solve_kept, computed, vectors=True)
     symmetry, overlap = _match(modes, with_modes, vectors, areas)
-    kept = kept[:count]
-    return Stability(eigenvalues=tuple(float(x) for x in kept),
-                     stable=bool(kept[0] >= -tol), tol=tol, symmetry=symmetry, overlap=overlap)
+    smooth, grid = split_grid_modes(kept, kept_vectors, areas)
+    if not len(smooth):   # no smooth mode among those computed: no filter to apply
+        smooth, grid = np.asarray(kept, dtype=float), []
+    smooth = smooth[:count]
+    top = smooth[-1]
+    return Stability(eigenvalues=tuple(float(x) for x in smooth),
+                     stable=bool(smooth[0] >= -tol), tol=tol, symmetry=symmetry,
+                     overlap=overlap, grid_modes=tuple(g for g in grid if g[0] <= top))
+
+
+def participation(vector, areas):
+    """How many vertices carry a mode: 1 / sum w_i^2 with w_i = a_i v_i^2 / sum a v^2."""
+    w = areas * vector * vector
+    w = w / w.sum()
+    return float(1.0 / np.sum(w * w))
+
+
+def split_grid_modes(values, vectors, areas):
+    """(the smooth eigenvalues, ascending; [(eigenvalue, participation)] of the grid modes):
+    modes carried by fewer than GRID_MODE_VERTICES vertices are the grid's."""
+    smooth, grid = [], []
+    for k, value in enumerate(values):
+        pr = participation(vectors[:, k], areas)
+        if pr < GRID_MODE_VERTICES:
+            grid.append((float(value), pr))
+        else:
+            smooth.append(float(value))
+    return np.array(smooth), grid
 
 
 def _lanczos(h, mass, solve, count, vectors=False):

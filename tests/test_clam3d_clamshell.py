@@ -1,6 +1,7 @@
 """Clamshells, per-loop contact angles, roll-up detection, stability and the extra metrics."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -254,3 +255,36 @@ def test_small_clamshell_far_from_its_start_converges(volume, edge_length):
     assert eq.volume == pytest.approx(volume, rel=1e-9)
     restarts = [e for e in eq.events if e.startswith("restarted on a coarser first level")]
     assert len(eq.levels) >= 2 or not restarts
+
+
+def _grid_mode_state():
+    """A state of the theta 5 deg, Bo 0.1 pendant clamshell's branch (h = 0.52, 860 vertices,
+    V_R 109.37) whose lowest eigenvalue, -2.89, is a mode on one contact vertex."""
+    data = np.load(Path(__file__).parent / "data" / "grid_mode_theta5_bo0.1.npz")
+    mesh = Mesh.from_faces(data["vertices"], data["faces"])
+    scene = clam3d.Scene(float(data["volume"]), 5.0, bond=0.1, shape="clamshell")
+    return mesh, clam3d.branch.energy_of(scene), float(data["pressure"])
+
+
+def test_a_mode_on_one_vertex_is_a_grid_mode_not_an_instability():
+    mesh, energy, pressure = _grid_mode_state()
+    st = stability(mesh, energy, pressure)
+    # the -2.89 mode is reported as the grid's, on about one vertex, and the verdict comes
+    # from the smooth modes (0.27, 0.44, ...: those of the state before it on the branch,
+    # 0.264, 0.435, moved by the step); without the filter the state is "unstable"
+    assert len(st.grid_modes) == 1
+    value, carried = st.grid_modes[0]
+    assert value < -2.0 and carried < 1.5
+    assert st.stable is True and 0.2 < st.eigenvalues[0] < 0.35
+    assert len(st.eigenvalues) == stability_module.DEFAULT_COUNT
+
+
+def test_participation_counts_the_vertices_a_mode_lives_on():
+    areas = np.full(100, 0.5)
+    assert stability_module.participation(np.ones(100), areas) == pytest.approx(100.0)
+    one = np.zeros(100)
+    one[7] = 1.0
+    assert stability_module.participation(one, areas) == pytest.approx(1.0)
+    two = np.zeros(100)
+    two[[3, 9]] = 1.0
+    assert stability_module.participation(two, areas) == pytest.approx(2.0)
