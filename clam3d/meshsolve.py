@@ -22,7 +22,7 @@ from .mesh import Mesh, as_sizing, contact_crossings, contact_loops, revolve
 from .newton import closed_terms
 from .result import Equilibrium, Estimates, SolverRecord, StabilityRecord
 from .scene import Scene
-from .stability import GRID_MODE_VERTICES
+from .stability import GRID_MODE_AREA, GRID_MODE_VERTICES
 from .stability import stability as _stability
 from .start import clamshell_start
 
@@ -340,9 +340,10 @@ def _stability_record(mesh, energy, pressure, converged, edge_length):
         f"{k} (eigenvalue {v:.2g}, overlap {st.overlap[k]:.3f})"
         for k, v in st.symmetry.items()) or "none"))
     if st.grid_modes:
-        notes.append("grid modes left out (a mode on fewer than "
-                     f"{GRID_MODE_VERTICES:g} vertices is the mesh's): " + ", ".join(
-                         f"eigenvalue {v:.3g} on {pr:.1f} vertices" for v, pr in st.grid_modes))
+        notes.append(f"grid modes left out (a mode on fewer than {GRID_MODE_VERTICES:g} "
+                     f"vertices and {GRID_MODE_AREA:.0%} of the area is the mesh's): " +
+                     ", ".join(f"eigenvalue {v:.3g} on {pr:.1f} vertices, {a:.1%} of the area"
+                               for v, pr, a in st.grid_modes))
     return (StabilityRecord(eigenvalues=st.eigenvalues, stable=stable,
                             symmetry_modes=st.symmetry, edge_length=edge_length), tuple(notes))
 

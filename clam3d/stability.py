@@ -32,17 +32,23 @@ eigenvectors only in the limit h -> 0, so they are handled in two ways:
   (M-orthogonal to every s), so a symmetry can never be counted, even where it mixes with a
   physical mode of nearly the same eigenvalue.
 
-Grid modes. A mode confined to one or two vertices is the mesh's, not the liquid's: a
-continuum mode spreads over the surface, and the participation ratio of its eigenvector
-(1 / sum w_i^2, w_i = a_i v_i^2 / sum a v^2: the number of vertices that carry it) grows with
-the mesh. Measured at theta 5 deg, Bo 0.1 on the pendant clamshell's branch (h = 0.52, 860
-vertices): an eigenvalue -2.89 whose mode sits on one contact vertex (participation 1.1),
-which appeared between V_R 109.10 and 109.37 with the rest of the spectrum unchanged (0.264,
-0.435, 0.654 -> 0.270, 0.442, 0.662) and was read as the branch losing stability; on the same
-branch at uniform h = 0.52 the lowest eigenvalue, 0.19 to 0.23, is such a mode (participation
-1.5), the smooth modes starting at 1.15 (participation 28 and more). Modes carried by fewer
-than GRID_MODE_VERTICES vertices are reported in ``grid_modes`` and left out of
-``eigenvalues`` and of the verdict.
+Grid modes. A mode confined to a vertex or two is the mesh's, not the liquid's: a continuum
+mode spreads over the surface. Two measures of its eigenvector v say how far: the
+participation ratio 1 / sum w_i^2 (w_i = a_i v_i^2 / sum a v^2), the number of vertices that
+carry it, and the area it covers, (sum a v^2)^2 / sum a v^4, as a fraction of the surface's.
+On a graded mesh a smooth mode can sit on a few large triangles (participation 3.8, yet 15 %
+of the area, at theta 5 deg, Bo 0.01, V_R 1687, h = 0.8, where vertex areas span 0.004 to
+31), so a grid mode must be small by both. Measured at theta 5 deg, Bo 0.1 on the pendant
+clamshell's branch (h = 0.52, 860 vertices): an eigenvalue -2.89 whose mode sits on one
+contact vertex (participation 1.1, 0.2 % of the area) appeared between V_R 109.10 and 109.37
+with the rest of the spectrum unchanged (0.264, 0.435, 0.654 -> 0.270, 0.442, 0.662) and was
+read as the branch losing stability; on the same branch at uniform h = 0.52 the lowest
+eigenvalue, 0.19 to 0.23, is such a mode (participation 1.5), the smooth modes starting at
+1.15. The low modes of well-resolved states are carried by 32 to 65 % of their vertices
+(unstable barrels (10, 60) and (3, 20), the (100, 20) barrel, the validation clamshell, a
+sagged barrel and a pendant clamshell under gravity). Modes carried by fewer than
+GRID_MODE_VERTICES vertices over less than GRID_MODE_AREA of the surface are reported in
+``grid_modes`` and left out of ``eigenvalues`` and of the verdict.
 
 Solver: shift-invert Lanczos (scipy eigsh) on the bordered system
 [[H - sigma M, b], [b^T, 0]] factorised once by sparse LU (eigenvalues nearest sigma = SIGMA,
@@ -81,10 +87,12 @@ NEGLIGIBLE_MODE = 0.02
 MIN_LIFT = 0.05
 #: Constrained problems smaller than this are solved densely.
 DENSE_BELOW = 400
-#: A mode carried by fewer vertices than this (participation ratio, see "Grid modes") is a
-#: grid mode. Measured: grid modes 1.1 and 1.5; the smooth modes of the same meshes 7.9 and
-#: more (most above 25).
+#: A mode carried by fewer vertices than GRID_MODE_VERTICES (participation ratio) over less
+#: than GRID_MODE_AREA of the surface is a grid mode (see "Grid modes"). Measured: the grid
+#: modes 1.1 and 1.5 vertices (0.2 % of the area); smooth modes down to 3.8 vertices on a
+#: graded mesh, but then over 15 % of the area.
 GRID_MODE_VERTICES = 3.0
+GRID_MODE_AREA = 0.02
 #: Eigenpairs computed beyond ``count`` so that grid modes leave ``count`` smooth ones.
 GRID_EXTRA = 4
 
@@ -101,10 +109,11 @@ class Stability:
         No eigenvalue below -tol.
     tol : float
         The threshold used [gamma / r^2].
-    grid_modes : tuple of (float, float)
-        (eigenvalue, participation) of each mode carried by fewer than GRID_MODE_VERTICES
-        vertices among those computed: the mesh's, left out of ``eigenvalues`` and of
-        ``stable`` ("Grid modes" above) [gamma / r^2, vertices].
+    grid_modes : tuple of (float, float, float)
+        (eigenvalue, participation, area fraction) of each grid mode among those computed
+        (carried by fewer than GRID_MODE_VERTICES vertices over less than GRID_MODE_AREA
+        of the surface): the mesh's, left out of ``eigenvalues`` and of ``stable`` ("Grid
+        modes" above) [gamma / r^2, vertices, -].
     symmetry : dict
         Eigenvalue of each exact symmetry mode ("translation x", "rotation x") as the
         discrete pencil has it, symmetries left in [gamma / r^2]: the image of an exact zero,
@@ -276,20 +285,23 @@ def stability(mesh, energy, pressure, count=DEFAULT_COUNT, tol=STABLE_TOL, carry
 
 
 def participation(vector, areas):
-    """How many vertices carry a mode: 1 / sum w_i^2 with w_i = a_i v_i^2 / sum a v^2."""
-    w = areas * vector * vector
-    w = w / w.sum()
-    return float(1.0 / np.sum(w * w))
+    """(how many vertices carry a mode, the fraction of the surface's area it covers):
+    1 / sum w_i^2 with w_i = a_i v_i^2 / sum a v^2, and (sum a v^2)^2 / sum a v^4 / sum a."""
+    av2 = areas * vector * vector
+    total = av2.sum()
+    w = av2 / total
+    return float(1.0 / np.sum(w * w)), float(total**2 / np.sum(av2 * vector * vector)
+                                             / areas.sum())
 
 
 def split_grid_modes(values, vectors, areas):
-    """(the smooth eigenvalues, ascending; [(eigenvalue, participation)] of the grid modes):
-    modes carried by fewer than GRID_MODE_VERTICES vertices are the grid's."""
+    """(the smooth eigenvalues, ascending; [(eigenvalue, participation, area fraction)] of
+    the grid modes): see "Grid modes"."""
     smooth, grid = [], []
     for k, value in enumerate(values):
-        pr = participation(vectors[:, k], areas)
-        if pr < GRID_MODE_VERTICES:
-            grid.append((float(value), pr))
+        carried, covered = participation(vectors[:, k], areas)
+        if carried < GRID_MODE_VERTICES and covered < GRID_MODE_AREA:
+            grid.append((float(value), carried, covered))
         else:
             smooth.append(float(value))
     return np.array(smooth), grid

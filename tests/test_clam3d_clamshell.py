@@ -273,18 +273,23 @@ def test_a_mode_on_one_vertex_is_a_grid_mode_not_an_instability():
     # from the smooth modes (0.27, 0.44, ...: those of the state before it on the branch,
     # 0.264, 0.435, moved by the step); without the filter the state is "unstable"
     assert len(st.grid_modes) == 1
-    value, carried = st.grid_modes[0]
-    assert value < -2.0 and carried < 1.5
+    value, carried, covered = st.grid_modes[0]
+    assert value < -2.0 and carried < 1.5 and covered < 0.005
     assert st.stable is True and 0.2 < st.eigenvalues[0] < 0.35
     assert len(st.eigenvalues) == stability_module.DEFAULT_COUNT
 
 
-def test_participation_counts_the_vertices_a_mode_lives_on():
+def test_participation_counts_the_vertices_and_the_area_a_mode_lives_on():
     areas = np.full(100, 0.5)
-    assert stability_module.participation(np.ones(100), areas) == pytest.approx(100.0)
+    assert stability_module.participation(np.ones(100), areas) == pytest.approx((100.0, 1.0))
     one = np.zeros(100)
     one[7] = 1.0
-    assert stability_module.participation(one, areas) == pytest.approx(1.0)
-    two = np.zeros(100)
-    two[[3, 9]] = 1.0
-    assert stability_module.participation(two, areas) == pytest.approx(2.0)
+    assert stability_module.participation(one, areas) == pytest.approx((1.0, 0.01))
+    # a smooth mode on a graded mesh: two large vertices hold most of the area; few vertices
+    # carry it, but over most of the surface, so it is not a grid mode
+    graded = np.concatenate([np.full(98, 0.01), [20.0, 20.0]])
+    carried, covered = stability_module.participation(np.ones(100), graded)
+    assert carried < stability_module.GRID_MODE_VERTICES
+    assert covered > 0.9
+    smooth, grid = stability_module.split_grid_modes([0.5], np.ones((100, 1)), graded)
+    assert list(smooth) == [0.5] and grid == []
