@@ -345,7 +345,8 @@ def _stability_record(mesh, energy, pressure, converged, edge_length):
                      ", ".join(f"eigenvalue {v:.3g} on {pr:.1f} vertices, {a:.1%} of the area"
                                for v, pr, a in st.grid_modes))
     return (StabilityRecord(eigenvalues=st.eigenvalues, stable=stable,
-                            symmetry_modes=st.symmetry, edge_length=edge_length), tuple(notes))
+                            symmetry_modes=st.symmetry, edge_length=edge_length,
+                            grid_modes=st.grid_modes), tuple(notes))
 
 
 def classify(mesh, asked):

@@ -98,12 +98,17 @@ class StabilityRecord:
         mesh (clam3d.stability).
     edge_length : float or None
         Edge length of the mesh the eigenvalues came from [r] (None: exact, no mesh).
+    grid_modes : tuple of (float, float, float)
+        (eigenvalue, participation, area fraction) of each mode the mesh solver left out as
+        the mesh's, not the liquid's: carried by fewer than 3 vertices over less than 2 % of
+        the surface (clam3d.stability, "Grid modes") [gamma / r^2, vertices, -].
     """
 
     eigenvalues: tuple = ()
     stable: bool = None
     symmetry_modes: dict = None
     edge_length: float = None
+    grid_modes: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -209,7 +214,7 @@ class Equilibrium:
         Error estimates (``energy_error``, ``pressure_error``, ``length_error``,
         ``thickness_error``, ``energy_extrapolated`` read off the Equilibrium too).
     stability : StabilityRecord
-        ``eigenvalues``, ``stable``, ``symmetry_modes``.
+        ``eigenvalues``, ``stable``, ``symmetry_modes``, ``grid_modes``.
     solver : SolverRecord
         ``gradient_steps``, ``newton_steps``, ``newton_residuals``, ``edge_length``, ``tol``,
         ``levels``.
@@ -275,6 +280,9 @@ class Equilibrium:
     stable = property(lambda self: self.stability.stable, doc="Stability verdict or None.")
     symmetry_modes = property(lambda self: self.stability.symmetry_modes,
                               doc="Eigenvalue of each removed symmetry mode [gamma / r^2].")
+    grid_modes = property(lambda self: self.stability.grid_modes,
+                          doc="(eigenvalue, participation, area fraction) of each grid mode "
+                              "left out of the eigenvalues.")
     gradient_steps = property(lambda self: self.solver.gradient_steps)
     newton_steps = property(lambda self: self.solver.newton_steps)
     newton_residuals = property(lambda self: self.solver.newton_residuals)

@@ -277,6 +277,11 @@ def test_a_mode_on_one_vertex_is_a_grid_mode_not_an_instability():
     assert value < -2.0 and carried < 1.5 and covered < 0.005
     assert st.stable is True and 0.2 < st.eigenvalues[0] < 0.35
     assert len(st.eigenvalues) == stability_module.DEFAULT_COUNT
+    # what a solve reports: the grid mode in the record and in the events, not in the verdict
+    record, notes = clam3d.meshsolve._stability_record(mesh, energy, pressure, True, 0.52)
+    assert record.stable is True and len(record.grid_modes) == 1
+    assert record.grid_modes[0] == pytest.approx(st.grid_modes[0], rel=1e-9)
+    assert any(n.startswith("grid modes left out") and "-2.89" in n for n in notes)
 
 
 def test_participation_counts_the_vertices_and_the_area_a_mode_lives_on():
