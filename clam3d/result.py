@@ -100,8 +100,9 @@ class StabilityRecord:
         Edge length of the mesh the eigenvalues came from [r] (None: exact, no mesh).
     grid_modes : tuple of (float, float, float)
         (eigenvalue, participation, area fraction) of each mode the mesh solver left out as
-        the mesh's, not the liquid's: carried by fewer than 3 vertices over less than 2 % of
-        the surface (clam3d.stability, "Grid modes") [gamma / r^2, vertices, -].
+        the mesh's, not the liquid's (clam3d.stability, "Grid modes": fewer than
+        GRID_MODE_VERTICES vertices over less than GRID_MODE_AREA of the surface)
+        [gamma / r^2, vertices, -].
     """
 
     eigenvalues: tuple = ()

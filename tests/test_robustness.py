@@ -247,7 +247,8 @@ def test_a_sagged_barrel_reached_in_bo_is_refined_from_its_branch_mesh():
 def test_a_branch_that_loses_stability_and_then_folds_ends_before_a_far_scene():
     # the rule on a branch that loses stability at V_R 72.2 +- 2.8 and whose unstable part
     # folds near 81.3 (the pendant clamshell at theta 5 deg, Bo 0.1 as measured before the
-    # step halving of clam3d.branch; with it, that branch stays stable to 109.4): a drop of
+    # step halving of clam3d.branch; with it, and with grid modes left out of the stability
+    # verdict, that branch now stops converging at 81.3 without a crossing): a drop of
     # V_R 3000 lies past both
     from types import SimpleNamespace as NS
 
