@@ -28,10 +28,14 @@ EDGES_PER_LENGTH = 10
 #: KKT residual the levels are converged to before the last one is polished to ``tol``
 #: [gamma / r]; the energy moves by O(residual^2) with it, far below any level difference.
 COARSE_TOL = 1e-7
-#: Below THIN_FILM_ANGLE [deg] the discrete contact line creeps: the first ring of triangles
-#: flattens onto the fiber and Newton stalls at any resolution (measured on the (100, 0..2 deg)
-#: barrels); a first level no coarser than THIN_FILM_EDGE_LENGTH [r] keeps the stalled answer
-#: within ~1.3e-3 of the exact energy (at 0.4: 1.1e-2).
+#: Below THIN_FILM_ANGLE [deg] the first level is no coarser than THIN_FILM_EDGE_LENGTH [r]: the
+#: liquid's wedge is thinner than coarser faces resolve. Measured on the (100, 0..2 deg) barrels
+#: before mesh upkeep's sliver rule looked at the wedge's slope (clam3d.mesh.SLIVER_SLOPE):
+#: there the first ring of triangles was absorbed into the wetted patch at every upkeep and
+#: Newton stalled at any resolution, this cap keeping the stalled answer within ~1.3e-3 of the
+#: exact energy (at 0.4: 1.1e-2). With it they converge: (100, 0.5 deg) and (100, 2 deg) at
+#: accuracy 1e-3 from levels 0.25 and 0.125, energy errors 3.1e-4 against the exact barrel's,
+#: estimated 3.1e-4 (tests/test_clam3d_barrel.py).
 THIN_FILM_ANGLE = 4.0
 THIN_FILM_EDGE_LENGTH = 0.25
 #: Newton-then-upkeep rounds on the first level.

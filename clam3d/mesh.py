@@ -6,6 +6,7 @@ the liquid-vapour surface; faces are oriented with their normal out of the liqui
 (x, phi = atan2(z, y)).
 """
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -286,8 +287,19 @@ COLLAPSE_BELOW = 0.5
 #: edges 4.4x their target, and the fold moved with every subdivision (612.7, 598.1, 582.1).
 SPLIT_PASSES = 4
 # A face on a contact edge whose free vertex lies this close to the fiber (height above it,
-# in edge lengths of the contact edge) is a sliver left behind by a moving contact line.
+# in edge lengths of the contact edge) is a sliver left behind by a moving contact line...
 SLIVER_HEIGHT = 0.1
+#: ... or lower than SLIVER_SLOPE of a regular face's height where that is less: a regular
+#: face on the contact line rises at the liquid's wedge angle (its free vertex 0.87 edge
+#: lengths from the edge, at height 0.87 s with s the median slope of the contact faces,
+#: ~sin(theta)), so the height rule alone took every regular face for a sliver below theta
+#: ~ 6.6 deg (and above ~ 173 deg).
+#: Measured on the theta 5 deg, Bo 0.1 pendant clamshell (V_R 95.1, h = 0.18, median slope
+#: 0.123): one upkeep absorbed 25 of its 160 contact faces (the KKT residual went from 7e-9
+#: to 1.8, the contact line bitten a ring deep). The rule changes nothing where
+#: 0.87 SLIVER_SLOPE s >= SLIVER_HEIGHT, theta between ~ 13 and 167 deg.
+SLIVER_SLOPE = 0.5
+REGULAR_DEPTH = 0.5 * math.sqrt(3.0)
 # Tangential smoothing: relaxation factor and sweeps per upkeep call.
 SMOOTH_FACTOR = 0.5
 SMOOTH_SWEEPS = 3
@@ -570,8 +582,9 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     """Let the contact line pass over free vertices that lie on the fiber beside it.
 
     A face (i, j, k) on a contact edge (i -> j) whose free vertex k lies within
-    ``height`` * |P_i - P_j| of the fiber surface (or inside it) is a sliver flat on the fiber:
-    the wetted patch already covers it. The face is removed and k moves radially onto the
+    ``height`` * |P_i - P_j| of the fiber surface (or inside it), and within half the height
+    a regular face has at the mesh's wedge slope (SLIVER_SLOPE, _typical_slope), is a sliver
+    flat on the fiber: the wetted patch already covers it. The face is removed and k moves radially onto the
     cylinder, becoming a contact vertex between i and j (the area and volume change at
     second order in the sliver's height). One pass; a vertex is absorbed at most once, and
     only while it has no other contact neighbour (the patch stays a disk).
@@ -586,6 +599,7 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     cross = on[edges[:, 0]] != on[edges[:, 1]]
     for a, b in edges[cross].tolist():
         contact_degree[b if on[a] else a] += 1
+    height = min(height, SLIVER_SLOPE * REGULAR_DEPTH * _typical_slope(mesh, emap))
     drop = []
     used = set()
     for i, j in mesh.contact_edges.tolist():
@@ -605,6 +619,22 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     keep = np.ones(len(faces), dtype=bool)
     keep[drop] = False
     return Mesh.from_faces(v, faces[keep])
+
+
+def _typical_slope(mesh, emap):
+    """Median apparent slope of the faces on the contact line: the height of each one's free
+    vertex above the fiber over its distance from the contact edge's line (~ sin of the
+    liquid's wedge angle); inf without such faces."""
+    edges = mesh.contact_edges
+    k = np.array([emap[(i, j)][1] for i, j in edges.tolist()], dtype=np.int64)
+    free = ~mesh.on_fiber[k] if len(k) else np.zeros(0, dtype=bool)
+    if not np.any(free):
+        return np.inf
+    v = mesh.vertices
+    a, b, p = v[edges[free, 0]], v[edges[free, 1]], v[k[free]]
+    e = b - a
+    dist = np.linalg.norm(np.cross(e, p - a), axis=1) / np.linalg.norm(e, axis=1)
+    return float(np.median((np.hypot(p[:, 1], p[:, 2]) - 1.0) / np.maximum(dist, 1e-300)))
 
 
 def upkeep(mesh, edge_length):

@@ -79,3 +79,21 @@ def test_no_vertex_inside_fiber_and_no_folded_face(solved):
 
     pairs = _interior_pairs(faces)
     assert np.einsum("ij,ij->i", unit[pairs[:, 2]], unit[pairs[:, 4]]).min() > 0.5
+
+
+@pytest.mark.parametrize("theta", [0.5, 2.0])
+def test_a_nearly_wetting_barrel_converges_with_a_true_error_estimate(theta):
+    """Below ~6.6 deg every face on the contact line is lower than a tenth of an edge; mesh
+    upkeep took them all for slivers and bit the contact line a ring deep, and these barrels
+    stalled at every resolution ("failed", 4.4e-3 to 4.8e-3 off the exact energy). With the
+    sliver rule that looks at the wedge's slope (clam3d.mesh.SLIVER_SLOPE) they converge, and
+    their error estimate holds against the exact barrel (measured: 3.1e-4 actual and
+    estimated)."""
+    exact = barrel.from_volume(100.0, theta)
+    eq = clam3d.solve_mesh(clam3d.Scene(100.0, theta), accuracy=1e-3, max_time=120)
+    assert eq.converged and eq.outcome == "converged" and eq.estimates.met
+    true = abs(eq.energy - exact.energy)
+    # the estimate is the Richardson one (an estimate, not a bound): within the factor 3 the
+    # accuracy tests allow (tests/test_accuracy.py), measured within 1 %
+    assert true / 3.0 <= eq.energy_error <= 3.0 * true, (true, eq.energy_error)
+    assert true / abs(exact.energy) <= 1e-3

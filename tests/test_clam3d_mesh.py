@@ -7,8 +7,9 @@ from scipy.spatial import ConvexHull
 
 import barrel
 from clam3d import _kernels
-from clam3d.mesh import (COLLAPSE_BELOW, SPLIT_ABOVE, _interior_pairs, collapse_short_edges,
-                         flip_edges, revolve, smooth, split_long_edges, subdivide, upkeep)
+from clam3d.mesh import (COLLAPSE_BELOW, SPLIT_ABOVE, _edge_faces, _interior_pairs,
+                         absorb_slivers, collapse_short_edges, flip_edges, revolve, smooth,
+                         split_long_edges, subdivide, upkeep)
 from clam3d.meshsolve import morphology
 
 
@@ -146,3 +147,24 @@ def test_upkeep_and_subdivide_keep_a_valid_barrel():
     _check_valid(fine)
     assert len(fine.faces) == 4 * len(mesh.faces)
     assert fine.on_fiber.sum() == 2 * mesh.on_fiber.sum()
+
+
+@pytest.mark.parametrize("theta", [3.0, 5.0, 10.0, 30.0])
+def test_slivers_are_flat_faces_not_a_small_angles_regular_first_ring(theta):
+    """At a small contact angle every face on the contact line is low: its free vertex rises
+    at the wedge angle. Only a face flatter than its neighbours is a sliver to absorb. Before
+    the slope rule (SLIVER_SLOPE) the revolved 3-deg barrel lost 20 of its 42 contact faces
+    to one upkeep (a converged 5-deg clamshell at h = 0.18, 25 of 160: clam3d.mesh)."""
+    x, r = barrel.from_volume(100.0, theta).profile(2000)
+    mesh = revolve(x, r, 0.3)
+    assert absorb_slivers(mesh) is mesh
+    # flatten one contact face: its free vertex pressed onto the fiber
+    i, j = mesh.contact_edges[0]
+    k = _edge_faces(mesh.faces)[(int(i), int(j))][1]
+    v = mesh.vertices.copy()
+    v[k, 1:] /= np.hypot(v[k, 1], v[k, 2])
+    flat = mesh.with_vertices(v)
+    out = absorb_slivers(flat)
+    assert out.on_fiber.sum() == flat.on_fiber.sum() + 1
+    assert len(out.faces) == len(flat.faces) - 1
+    assert out.on_fiber[k]
