@@ -24,11 +24,12 @@ fallbacks (issue 13), so that a hard case ends in physics:
 3. A converged barrel under gravity across the fiber that is unstable, near its weightless
    roll-up volume, is followed down in volume from a larger drop (_stable_barrel): the stable
    sagged barrel of that branch, where it reaches the scene, is the answer (DESCENT_START).
-4. A heavy drop's barrel whose branch stops short of the scene (its corrector fails on the
-   mesh before the end) is read off that branch's trend (clam3d.trend): an upper film that
-   drains away before the scene is the barrel turning into a clamshell hanging below the
-   fiber ("turned", the clamshell then asked), a barrel unstable at every state is no place to
-   rest ("unstable"); the clamshell's branch end then decides.
+4. A barrel whose branch stops short of the scene (its corrector fails on the mesh before
+   the end) is read off that branch's trend (clam3d.trend): an upper film that drains away
+   before the scene is the barrel turning into a clamshell hanging below the fiber ("turned",
+   the clamshell then asked; for a light drop only when no route reached the barrel); for a
+   heavy drop, a barrel unstable at every state is no place to rest ("unstable"); the
+   clamshell then decides (its equilibrium, or its branch end).
 5. Only what remains is "failed", with its reason and the residual reached. A shape that was
    not found is "failed" even where the other shape holds the drop (the reason says so, with
    that shape's energy): not finding a state does not show that it does not exist.
@@ -130,6 +131,7 @@ class _Answer:
     limit: object = None
     last: Equilibrium = None
     events: tuple = ()
+    trend: object = None   # a failed route's "turned" reading of a light drop (_drained)
 
 
 def solve(scene, accuracy=None, options=None):
@@ -262,7 +264,7 @@ def _one_shape(scene, direct, run, side=None):
     turned = _topological(direct)
     if turned:
         return _turned(scene, direct, turned, run)
-    tried = []
+    tried, drained = [], None
     for route in _routes(scene):
         if run.left <= 0.0:
             tried.append("fallback time budget exhausted")
@@ -273,8 +275,13 @@ def _one_shape(scene, direct, run, side=None):
         if answer.kind != "failed":
             return replace(answer, events=direct.events + answer.events)
         tried.append(answer.text)
+        drained = drained or answer.trend
     text = (f"the direct solve did not converge ({_short(direct.reason)})"
             + ("; " + "; ".join(tried) if tried else "; no continuation route applies"))
+    if drained is not None:
+        # no route reached the barrel, and one saw its film drain away before the scene
+        return replace(drained, text=f"{text}; so the barrel turns: {drained.text}",
+                       events=direct.events + drained.events)
     return _Answer("failed", text, eq=direct, events=direct.events)
 
 
@@ -424,28 +431,43 @@ def _follow_route(scene, parameter, origin, run, known_end=None,
             return past
         return _Answer("failed", f"{label}: {branch.reason}; located, the end ("
                        f"{_end_words(end, parameter)}) does not lie clearly before the scene")
-    seen = _heavy_trend(scene, branch, label)
+    seen = _trend(scene, branch, label)
     if seen is not None:
         return seen
-    return _Answer("failed", f"{label}: {branch.reason}")
+    return _Answer("failed", f"{label}: {branch.reason}", trend=_drained(scene, branch, label))
 
 
-def _heavy_trend(scene, branch, label):
+def _trend(scene, branch, label):
     """For a heavy drop (Bo V_R > HEAVY_FACTOR x 4 pi), what its barrel's branch that stopped
     short shows (clam3d.trend): "turned" when its upper film drains away before the scene
     (the clamshell then placed below the fiber), "unstable" when it is unstable all along;
-    else None."""
+    else None (a light drop's draining film: _drained)."""
     if scene.bond * scene.volume <= HEAVY_FACTOR * 4.0 * math.pi:
         return None
-    film = tr.film_drains(scene, branch)
+    film = _drained(scene, branch, label)
     if film is not None:
-        return _Answer("turned", f"{label}: {film.text}", eq=film.last,
-                       side=tuple(gravity_side(scene)), events=(f"{label}: {film.text}",))
+        return film
     unstable = tr.unstable_throughout(scene, branch)
     if unstable is not None:
         return _Answer("unstable", f"{label}: {unstable.text}", eq=unstable.last,
                        events=(f"{label}: {unstable.text}",))
     return None
+
+
+def _drained(scene, branch, label):
+    """"turned" when the barrel's branch that stopped short thins its upper film away before
+    the scene (clam3d.trend.film_drains), else None. For a light drop it is kept beside the
+    failed route and taken only when every route failed (_one_shape), so that a route that
+    reaches the barrel still answers. Measured: V_R 5, theta 5 deg, the barrel followed in Bo
+    at h = 0.058 thins its film over the top from 0.186 at Bo 0.006 to 0.077 at 0.0191, where
+    its corrector fails (contact line crept), while at Bo 0.1 the clamshell converges,
+    stable; that barrel had read "became clamshell" only through a contact line that crossed
+    itself on the mesh (before clam3d.mesh.SLIVER_SLOPE)."""
+    film = tr.film_drains(scene, branch)
+    if film is None:
+        return None
+    return _Answer("turned", f"{label}: {film.text}", eq=film.last,
+                   side=tuple(gravity_side(scene)), events=(f"{label}: {film.text}",))
 
 
 def _stable_barrel(scene, eq, run):
@@ -519,7 +541,7 @@ def _heavy_end(scene, run):
     end = _volume_end(scene.shape, scene.contact_angle, scene.bond, run.left)
     past = _past_end(scene, end, "volume")
     if past is None and end is not None and end.kind == "failed":
-        past = _heavy_trend(scene, end.branch, f"its branch in volume from "
+        past = _trend(scene, end.branch, f"its branch in volume from "
                                                f"{_volume_start(scene):.6g}")
     if past is None:
         return None

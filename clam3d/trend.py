@@ -26,8 +26,10 @@ of its last states then say what the barrel does on the way to the scene:
   the first, is no place for the drop to rest as far as it was followed (measured at
   theta 150 deg: README, "Outcomes").
 
-Either is evidence only for a heavy drop (the caller checks), where the clamshell's own
-branch end decides: past its located fold the drop falls off (outcome "no equilibrium").
+The clamshell then decides (clam3d.outcomes): its equilibrium at the scene ("became
+clamshell"), or for a heavy drop its branch end (past its located fold the drop falls off,
+outcome "no equilibrium"). The draining film is read for any drop, the unstable barrel for
+heavy drops only (the caller checks).
 """
 
 import math

@@ -115,18 +115,30 @@ def test_a_barrel_unstable_at_every_state_and_more_so_at_the_end():
 
 
 def test_a_heavy_barrel_whose_film_drains_turns_and_falls_with_the_clamshells_fold():
-    # clam3d.outcomes reads the trend only for drops heavier than HEAVY_FACTOR x 4 pi; the
-    # barrel turned, and the clamshell's located fold before the scene makes it fall off
+    # the barrel turned, and the clamshell's located fold before the scene makes it fall off
     from clam3d import outcomes
 
     values = np.linspace(0.005, 0.014, 8)
     branch = _branch(values, A * values / 0.02)
     heavy = Scene(300.0, 30.0, bond=0.1, shape="barrel")         # Bo V_R = 30 > 8 pi
-    turned = outcomes._heavy_trend(heavy, branch, "continuation in bond (test)")
+    turned = outcomes._trend(heavy, branch, "continuation in bond (test)")
     assert turned.kind == "turned" and turned.side == pytest.approx((0.0, -1.0))
     assert "film over the top of the fiber drains" in turned.text
+    # a light drop's draining film is read beside its failed route (taken when every route
+    # failed), not in place of it ...
     light = Scene(200.0, 30.0, bond=0.1, shape="barrel")         # Bo V_R = 20 < 8 pi
-    assert outcomes._heavy_trend(light, branch, "continuation in bond (test)") is None
+    assert outcomes._trend(light, branch, "continuation in bond (test)") is None
+    assert outcomes._drained(light, branch, "continuation in bond (test)").kind == "turned"
+    # ... and a barrel unstable all along is read as no place to rest for heavy drops only
+    steady = _branch(values, np.zeros(8), eigenvalue=-0.05)
+    unstable = Branch(steady.scene, "bond", steady.values,
+                      tuple(SimpleNamespace(eigenvalues=(-0.05 - 0.01 * k,)) for k in range(8)),
+                      "failed", steady.reason, sizing=steady.sizing, tail=steady.tail,
+                      films=steady.films)
+    heavy_wet = Scene(3000.0, 150.0, bond=0.1, shape="barrel")  # Bo V_R = 300
+    light_wet = Scene(5.0, 150.0, bond=0.1, shape="barrel")     # Bo V_R = 0.5
+    assert outcomes._trend(heavy_wet, unstable, "test").kind == "unstable"
+    assert outcomes._trend(light_wet, unstable, "test") is None
     fold = SimpleNamespace(kind="fold", value=97.5, uncertainty=0.05, last=None)
     ends = outcomes._Answer("ends", "the pendant clamshell branch folds at V_R = 97.5 (test)",
                             limit=fold)
