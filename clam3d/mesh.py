@@ -584,10 +584,10 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     A face (i, j, k) on a contact edge (i -> j) whose free vertex k lies within
     ``height`` * |P_i - P_j| of the fiber surface (or inside it), and within half the height
     a regular face has at the mesh's wedge slope (SLIVER_SLOPE, _typical_slope), is a sliver
-    flat on the fiber: the wetted patch already covers it. The face is removed and k moves radially onto the
-    cylinder, becoming a contact vertex between i and j (the area and volume change at
-    second order in the sliver's height). One pass; a vertex is absorbed at most once, and
-    only while it has no other contact neighbour (the patch stays a disk).
+    flat on the fiber: the wetted patch already covers it. The face is removed and k moves
+    radially onto the cylinder, becoming a contact vertex between i and j (the area and
+    volume change at second order in the sliver's height). One pass; a vertex is absorbed at
+    most once, and only while it has no other contact neighbour (the patch stays a disk).
     """
     v = mesh.vertices
     on = mesh.on_fiber

@@ -455,8 +455,8 @@ def _trend(scene, branch, label):
 
 
 def _drained(scene, branch, label):
-    """"turned" when the barrel's branch that stopped short thins its upper film away before
-    the scene (clam3d.trend.film_drains), else None. For a light drop it is kept beside the
+    """A "turned" answer when the barrel's branch that stopped short thins its upper film away
+    before the scene (clam3d.trend.film_drains), else None. For a light drop it is kept beside the
     failed route and taken only when every route failed (_one_shape), so that a route that
     reaches the barrel still answers. Measured: V_R 5, theta 5 deg, the barrel followed in Bo
     at h = 0.058 thins its film over the top from 0.186 at Bo 0.006 to 0.077 at 0.0191, where
