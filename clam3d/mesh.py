@@ -599,11 +599,12 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     cross = on[edges[:, 0]] != on[edges[:, 1]]
     for a, b in edges[cross].tolist():
         contact_degree[b if on[a] else a] += 1
-    height = min(height, SLIVER_SLOPE * REGULAR_DEPTH * _typical_slope(mesh, emap))
+    beside = [emap[(i, j)] for i, j in mesh.contact_edges.tolist()]  # (face, free vertex)
+    opposite = np.array([k for _, k in beside], dtype=np.int64)
+    height = min(height, SLIVER_SLOPE * REGULAR_DEPTH * _typical_slope(mesh, opposite))
     drop = []
     used = set()
-    for i, j in mesh.contact_edges.tolist():
-        f, k = emap[(i, j)]
+    for (i, j), (f, k) in zip(mesh.contact_edges.tolist(), beside):
         if on[k] or k in used or i in used or j in used or contact_degree[k] != 2:
             continue
         if rho[k] - 1.0 > height * np.linalg.norm(v[i] - v[j]):
@@ -621,13 +622,13 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     return Mesh.from_faces(v, faces[keep])
 
 
-def _typical_slope(mesh, emap):
-    """Median apparent slope of the faces on the contact line: the height of each one's free
-    vertex above the fiber over its distance from the contact edge's line (~ sin of the
-    liquid's wedge angle); inf without such faces."""
-    edges = mesh.contact_edges
-    k = np.array([emap[(i, j)][1] for i, j in edges.tolist()], dtype=np.int64)
-    free = ~mesh.on_fiber[k] if len(k) else np.zeros(0, dtype=bool)
+def _typical_slope(mesh, opposite):
+    """Median apparent slope of the faces on the contact line (``opposite``: the third vertex
+    of each contact edge's face): the height of each one's free vertex above the fiber over
+    its distance from the contact edge's line (~ sin of the liquid's wedge angle); inf
+    without such faces."""
+    edges, k = mesh.contact_edges, opposite
+    free = ~mesh.on_fiber[k]
     if not np.any(free):
         return np.inf
     v = mesh.vertices

@@ -431,22 +431,22 @@ def _follow_route(scene, parameter, origin, run, known_end=None,
             return past
         return _Answer("failed", f"{label}: {branch.reason}; located, the end ("
                        f"{_end_words(end, parameter)}) does not lie clearly before the scene")
-    seen = _trend(scene, branch, label)
+    drained = _drained(scene, branch, label)
+    seen = _trend(scene, branch, label, drained)
     if seen is not None:
         return seen
-    return _Answer("failed", f"{label}: {branch.reason}", trend=_drained(scene, branch, label))
+    return _Answer("failed", f"{label}: {branch.reason}", trend=drained)
 
 
-def _trend(scene, branch, label):
+def _trend(scene, branch, label, drained):
     """For a heavy drop (Bo V_R > HEAVY_FACTOR x 4 pi), what its barrel's branch that stopped
-    short shows (clam3d.trend): "turned" when its upper film drains away before the scene
-    (the clamshell then placed below the fiber), "unstable" when it is unstable all along;
-    else None (a light drop's draining film: _drained)."""
+    short shows (clam3d.trend): ``drained`` (_drained of that branch) when its upper film
+    drains away before the scene (the clamshell then placed below the fiber), "unstable" when
+    it is unstable all along; else None (a light drop's draining film: _one_shape)."""
     if scene.bond * scene.volume <= HEAVY_FACTOR * 4.0 * math.pi:
         return None
-    film = _drained(scene, branch, label)
-    if film is not None:
-        return film
+    if drained is not None:
+        return drained
     unstable = tr.unstable_throughout(scene, branch)
     if unstable is not None:
         return _Answer("unstable", f"{label}: {unstable.text}", eq=unstable.last,
@@ -456,13 +456,13 @@ def _trend(scene, branch, label):
 
 def _drained(scene, branch, label):
     """A "turned" answer when the barrel's branch that stopped short thins its upper film away
-    before the scene (clam3d.trend.film_drains), else None. For a light drop it is kept beside the
-    failed route and taken only when every route failed (_one_shape), so that a route that
-    reaches the barrel still answers. Measured: V_R 5, theta 5 deg, the barrel followed in Bo
-    at h = 0.058 thins its film over the top from 0.186 at Bo 0.006 to 0.077 at 0.0191, where
-    its corrector fails (contact line crept), while at Bo 0.1 the clamshell converges,
-    stable; that barrel had read "became clamshell" only through a contact line that crossed
-    itself on the mesh (before clam3d.mesh.SLIVER_SLOPE)."""
+    before the scene (clam3d.trend.film_drains), else None. For a light drop it is kept
+    beside the failed route and taken only when every route failed (_one_shape), so that a
+    route that reaches the barrel still answers. Measured: V_R 5, theta 5 deg, the barrel
+    followed in Bo at h = 0.058 thins its film over the top from 0.186 at Bo 0.006 to 0.077
+    at 0.0191, where its corrector fails (contact line crept), while at Bo 0.1 the clamshell
+    converges, stable; that barrel had read "became clamshell" only through a contact line
+    that crossed itself on the mesh (before clam3d.mesh.SLIVER_SLOPE)."""
     film = tr.film_drains(scene, branch)
     if film is None:
         return None
@@ -541,8 +541,8 @@ def _heavy_end(scene, run):
     end = _volume_end(scene.shape, scene.contact_angle, scene.bond, run.left)
     past = _past_end(scene, end, "volume")
     if past is None and end is not None and end.kind == "failed":
-        past = _trend(scene, end.branch, f"its branch in volume from "
-                                               f"{_volume_start(scene):.6g}")
+        label = f"its branch in volume from {_volume_start(scene):.6g}"
+        past = _trend(scene, end.branch, label, _drained(scene, end.branch, label))
     if past is None:
         return None
     return replace(past, text=f"Bo V_R = {scene.bond * scene.volume:.4g} is more than "

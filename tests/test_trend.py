@@ -121,14 +121,16 @@ def test_a_heavy_barrel_whose_film_drains_turns_and_falls_with_the_clamshells_fo
     values = np.linspace(0.005, 0.014, 8)
     branch = _branch(values, A * values / 0.02)
     heavy = Scene(300.0, 30.0, bond=0.1, shape="barrel")         # Bo V_R = 30 > 8 pi
-    turned = outcomes._trend(heavy, branch, "continuation in bond (test)")
+    label = "continuation in bond (test)"
+    turned = outcomes._trend(heavy, branch, label, outcomes._drained(heavy, branch, label))
     assert turned.kind == "turned" and turned.side == pytest.approx((0.0, -1.0))
     assert "film over the top of the fiber drains" in turned.text
     # a light drop's draining film is read beside its failed route (taken when every route
     # failed), not in place of it ...
     light = Scene(200.0, 30.0, bond=0.1, shape="barrel")         # Bo V_R = 20 < 8 pi
-    assert outcomes._trend(light, branch, "continuation in bond (test)") is None
-    assert outcomes._drained(light, branch, "continuation in bond (test)").kind == "turned"
+    drained = outcomes._drained(light, branch, label)
+    assert outcomes._trend(light, branch, label, drained) is None
+    assert drained.kind == "turned"
     # ... and a barrel unstable all along is read as no place to rest for heavy drops only
     steady = _branch(values, np.zeros(8), eigenvalue=-0.05)
     unstable = Branch(steady.scene, "bond", steady.values,
@@ -137,8 +139,10 @@ def test_a_heavy_barrel_whose_film_drains_turns_and_falls_with_the_clamshells_fo
                       films=steady.films)
     heavy_wet = Scene(3000.0, 150.0, bond=0.1, shape="barrel")  # Bo V_R = 300
     light_wet = Scene(5.0, 150.0, bond=0.1, shape="barrel")     # Bo V_R = 0.5
-    assert outcomes._trend(heavy_wet, unstable, "test").kind == "unstable"
-    assert outcomes._trend(light_wet, unstable, "test") is None
+    assert outcomes._trend(heavy_wet, unstable, "test",
+                           outcomes._drained(heavy_wet, unstable, "test")).kind == "unstable"
+    assert outcomes._trend(light_wet, unstable, "test",
+                           outcomes._drained(light_wet, unstable, "test")) is None
     fold = SimpleNamespace(kind="fold", value=97.5, uncertainty=0.05, last=None)
     ends = outcomes._Answer("ends", "the pendant clamshell branch folds at V_R = 97.5 (test)",
                             limit=fold)
