@@ -130,18 +130,36 @@ def as_sizing(edge_length):
     return Sizing(float(edge_length))
 
 
+def _edge_keys(pairs):
+    """One int64 key per undirected edge of the rows (k, 2), lo * n + hi (n: one more than the
+    largest index), and n: sorting the keys sorts the edges lexicographically, as
+    np.unique(..., axis=0) would, at a fraction of its cost (no structured-row sort)."""
+    pairs = np.asarray(pairs, dtype=np.int64)
+    n = int(pairs.max()) + 1 if pairs.size else 1
+    lo, hi = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
+    return lo * n + hi, n
+
+
+def _unique_edge_rows(pairs, **kwargs):
+    """np.unique(np.sort(pairs, axis=1), axis=0, **kwargs) on int64 keys (_edge_keys): the same
+    rows in the same order, the same inverse and counts."""
+    key, n = _edge_keys(pairs)
+    out = np.unique(key, **kwargs)
+    keys, rest = (out[0], out[1:]) if kwargs else (out, ())
+    rows = np.column_stack([keys // n, keys % n]) if len(keys) else np.zeros((0, 2), np.int64)
+    return (rows, *rest) if kwargs else rows
+
+
 def unique_edges(faces):
-    """Unique undirected edges (e, 2) of faces (m, 3), smaller index first."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    e = np.sort(e, axis=1)
-    return np.unique(e, axis=0)
+    """Unique undirected edges (e, 2) of faces (m, 3), smaller index first, sorted."""
+    return _unique_edge_rows(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]],
+                                             faces[:, [2, 0]]]))
 
 
 def boundary_edges(faces):
     """Directed edges (k, 2) that belong to one face only, in that face's orientation."""
     directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    key = np.sort(directed, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    _, inverse, counts = _unique_edge_rows(directed, return_inverse=True, return_counts=True)
     return np.ascontiguousarray(directed[counts[inverse.ravel()] == 1], dtype=np.int64)
 
 
@@ -370,6 +388,14 @@ def smooth(mesh, factor=SMOOTH_FACTOR, sweeps=SMOOTH_SWEEPS):
 
 def _edge_faces(faces):
     """Map directed edge (i, j) -> (face index, third vertex)."""
+    a, b, c = np.asarray(faces).T.tolist()
+    f = range(len(a))
+    out = dict(zip(zip(a, b), zip(f, c)))
+    out.update(zip(zip(b, c), zip(f, a)))
+    out.update(zip(zip(c, a), zip(f, b)))
+    if len(out) == 3 * len(a):
+        return out
+    # a directed edge twice (a face turned over): the later face wins, face by face
     out = {}
     for f, (a, b, c) in enumerate(faces.tolist()):
         out[(a, b)] = (f, c)
@@ -412,6 +438,7 @@ def flip_edges(mesh, max_passes=5):
     faces = mesh.faces.copy()
     v = mesh.vertices
     on = mesh.on_fiber
+    n = len(v)
     for _ in range(max_passes):
         pairs = _interior_pairs(faces)
         a, b, f1, c1, f2, c2 = pairs.T
@@ -419,25 +446,28 @@ def flip_edges(mesh, max_passes=5):
         cand = np.flatnonzero((total > np.pi + 1e-9) & ~(on[c1] & on[c2]))
         if len(cand) == 0:
             break
-        edge_set = {tuple(q) for q in unique_edges(faces).tolist()}
+        cand = cand[np.argsort(-total[cand])]
+        # the flipped faces (a, c2, c1), (c2, b, c1) keep the orientation of the pair (the
+        # vertices do not move within a pass, so this is decided for every candidate at once)
+        a, b, c1, c2 = (q[cand] for q in (a, b, c1, c2))
+        old_n = (np.cross(v[b] - v[a], v[c1] - v[a]) + np.cross(v[a] - v[b], v[c2] - v[b]))
+        keeps = ((np.einsum("ij,ij->i", np.cross(v[c2] - v[a], v[c1] - v[a]), old_n) > 0)
+                 & (np.einsum("ij,ij->i", np.cross(v[b] - v[c2], v[c1] - v[c2]), old_n) > 0))
+        e = unique_edges(faces)
+        edge_set = set((e[:, 0] * n + e[:, 1]).tolist())
         touched = set()
         flips = 0
-        for a, b, f1, c1, f2, c2 in pairs[cand[np.argsort(-total[cand])]].tolist():
+        for (a, b, f1, c1, f2, c2), ok in zip(pairs[cand].tolist(), keeps.tolist()):
             if f1 in touched or f2 in touched:
                 continue
-            if (min(c1, c2), max(c1, c2)) in edge_set:
+            new_key = min(c1, c2) * n + max(c1, c2)
+            if new_key in edge_set or not ok:
                 continue
-            new1, new2 = (a, c2, c1), (c2, b, c1)
-            old_n = np.cross(v[b] - v[a], v[c1] - v[a]) + np.cross(v[a] - v[b], v[c2] - v[b])
-            if (np.dot(np.cross(v[new1[1]] - v[new1[0]], v[new1[2]] - v[new1[0]]), old_n) <= 0
-                    or np.dot(np.cross(v[new2[1]] - v[new2[0]], v[new2[2]] - v[new2[0]]),
-                              old_n) <= 0):
-                continue
-            faces[f1] = new1
-            faces[f2] = new2
+            faces[f1] = (a, c2, c1)
+            faces[f2] = (c2, b, c1)
             touched.update((f1, f2))
-            edge_set.discard((a, b))
-            edge_set.add((min(c1, c2), max(c1, c2)))
+            edge_set.discard(min(a, b) * n + max(a, b))
+            edge_set.add(new_key)
             flips += 1
         if flips == 0:
             break
@@ -457,8 +487,7 @@ def split_long_edges(mesh, edge_length, above=SPLIT_ABOVE):
     length = np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
     excess = length / as_sizing(edge_length)(0.5 * (v[e[:, 0]] + v[e[:, 1]]))
     order = np.argsort(-excess)
-    new_v = [row for row in v]
-    on = list(mesh.on_fiber)
+    new_v = []    # vertices added, numbered from len(v)
     touched = set()
     removed = set()
     for k in order:
@@ -469,16 +498,14 @@ def split_long_edges(mesh, edge_length, above=SPLIT_ABOVE):
         fs = [emap[s][0] for s in sides]
         if any(f in touched for f in fs):
             continue
-        w = len(new_v)
+        w = len(v) + len(new_v)
         if len(sides) == 1:
             pa, pb = v[a], v[b]
             phi_a = np.arctan2(pa[2], pa[1])
             phi_m = phi_a + 0.5 * _wrap(np.arctan2(pb[2], pb[1]) - phi_a)
             new_v.append(_on_cylinder([0.5 * (pa[0] + pb[0])], [phi_m])[0])
-            on.append(True)
         else:
             new_v.append(0.5 * (v[a] + v[b]))
-            on.append(False)
         for (i, j), f in zip(sides, fs):
             third = emap[(i, j)][1]
             removed.add(f)
@@ -488,7 +515,8 @@ def split_long_edges(mesh, edge_length, above=SPLIT_ABOVE):
     if not removed:
         return mesh
     faces = [fc for f, fc in enumerate(faces) if f not in removed]
-    return Mesh.from_faces(np.array(new_v), np.array(faces, dtype=np.int64))
+    return Mesh.from_faces(np.concatenate([v, np.array(new_v)]),
+                           np.array(faces, dtype=np.int64))
 
 
 def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
@@ -686,7 +714,7 @@ def subdivide(mesh):
     faces = mesh.faces
     n = len(v)
     directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    edges, inverse = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True)
+    edges, inverse = _unique_edge_rows(directed, return_inverse=True)
     inverse = inverse.ravel()
     a, b = edges[:, 0], edges[:, 1]
     normals = _vertex_normals(v, faces)
