@@ -471,16 +471,23 @@ def _best_pressure(mesh, energy, dirs, conormal, areas):
     return float(np.sum(g * b / areas) / np.sum(b * b / areas))
 
 
-def _folds(old, new):
+def _folds(old, new, before=None):
     """True if any face turned over (its normal reversed) between two meshes, or the contact
-    line crossed itself (in a clamshell, its two sides meeting round the fiber)."""
-    if contact_crossings(new) > contact_crossings(old):
+    line crossed itself (in a clamshell, its two sides meeting round the fiber). ``before``:
+    _fold_reference(old), when several trials are tested against one old mesh."""
+    crossings, co = _fold_reference(old) if before is None else before
+    if contact_crossings(new) > crossings:
         return True
-    po = old.vertices[old.faces]
     pn = new.vertices[new.faces]
-    co = np.cross(po[:, 1] - po[:, 0], po[:, 2] - po[:, 0])
     cn = np.cross(pn[:, 1] - pn[:, 0], pn[:, 2] - pn[:, 0])
     return bool(np.any(np.einsum("ij,ij->i", co, cn) <= 0.0))
+
+
+def _fold_reference(old):
+    """What _folds compares a trial with: the old mesh's contact-line crossings and its faces'
+    (unnormalised) normals."""
+    po = old.vertices[old.faces]
+    return contact_crossings(old), np.cross(po[:, 1] - po[:, 0], po[:, 2] - po[:, 0])
 
 
 def _step_scale(t, sizing, mesh):
@@ -560,9 +567,10 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
         weight = abs(state.pressure) + 1.0
         merit = None if volume is None else _merit(terms, volume, weight)
         accepted = False
+        before = _fold_reference(state.mesh)
         for _ in range(MAX_HALVINGS):
             trial = displace(state.mesh, dirs, conormal, scale * dt)
-            if not _folds(state.mesh, trial):
+            if not _folds(state.mesh, trial, before):
                 p_new = state.pressure + scale * dp
                 r_new, g_new, b_new, g3_new, t_new = _residual(trial, energy, volume, p_new,
                                                                dirs, conormal, areas)
