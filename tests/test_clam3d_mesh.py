@@ -168,3 +168,36 @@ def test_slivers_are_flat_faces_not_a_small_angles_regular_first_ring(theta):
     assert out.on_fiber.sum() == flat.on_fiber.sum() + 1
     assert len(out.faces) == len(flat.faces) - 1
     assert out.on_fiber[k]
+
+
+def test_edge_bookkeeping_matches_the_row_sort_it_replaced():
+    """unique_edges, boundary_edges and _edge_faces (int64 keys, dictionaries built from
+    columns) give what np.unique(..., axis=0) and the face-by-face loop gave, on an open mesh
+    and with a directed edge repeated (a face turned over: the later face wins)."""
+    from clam3d.mesh import _unique_edge_rows, boundary_edges, unique_edges
+
+    mesh = revolve(*barrel.from_volume(40.0, 30.0).profile(400), 0.4)
+    faces = mesh.faces
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    rows, inverse, counts = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True,
+                                      return_counts=True)
+    assert np.array_equal(unique_edges(faces), rows)
+    got = _unique_edge_rows(directed, return_inverse=True, return_counts=True)
+    assert np.array_equal(got[0], rows) and np.array_equal(got[1].ravel(), inverse.ravel())
+    assert np.array_equal(got[2], counts)
+    assert np.array_equal(boundary_edges(faces), directed[counts[inverse.ravel()] == 1])
+    assert len(boundary_edges(faces)) == len(mesh.contact_edges) > 0
+
+    def loop(fs):
+        out = {}
+        for f, (a, b, c) in enumerate(fs.tolist()):
+            out[(a, b)], out[(b, c)], out[(c, a)] = (f, c), (f, a), (f, b)
+        return out
+
+    assert _edge_faces(faces) == loop(faces)
+    # face 0 = (p, q, r) again as (r, p, q): its edges twice, (r, p) from the new face's
+    # first edge and face 0's last, so building by columns alone would let face 0 win
+    p, q, r = faces[0].tolist()
+    turned = np.concatenate([faces, [[r, p, q]]])
+    assert _edge_faces(turned) == loop(turned)
+    assert _edge_faces(turned)[(r, p)] == (len(faces), q)
