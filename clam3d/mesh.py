@@ -630,7 +630,7 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     beside = [emap[(i, j)] for i, j in mesh.contact_edges.tolist()]  # (face, free vertex)
     opposite = np.array([k for _, k in beside], dtype=np.int64)
     height = min(height, SLIVER_SLOPE * REGULAR_DEPTH * _typical_slope(mesh, opposite))
-    drop = []
+    drop, absorbed = [], []     # the sliver faces and their free vertices
     used = set()
     for (i, j), (f, k) in zip(mesh.contact_edges.tolist(), beside):
         if on[k] or k in used or i in used or j in used or contact_degree[k] != 2:
@@ -638,13 +638,12 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
         if rho[k] - 1.0 > height * np.linalg.norm(v[i] - v[j]):
             continue
         drop.append(f)
+        absorbed.append(k)
         used.update((i, j, k))
     if not drop:
         return mesh
     v = v.copy()
-    k = [emap[tuple(e)][1] for e in mesh.contact_edges.tolist()
-         if emap[tuple(e)][0] in set(drop)]
-    v[k, 1:] /= rho[k, None]
+    v[absorbed, 1:] /= rho[absorbed, None]
     keep = np.ones(len(faces), dtype=bool)
     keep[drop] = False
     return Mesh.from_faces(v, faces[keep])
