@@ -34,7 +34,7 @@ on local processes or a Dask cluster).
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -50,6 +50,16 @@ START_GRID = 7
 ENERGY_GRID = 7
 #: Accuracy of the energies compared near an equal-energy crossing.
 ENERGY_ACCURACY = 1e-3
+#: Accuracies a crossing is located at in turn, the first ENERGY_ACCURACY, while its
+#: uncertainty exceeds the tolerance and the point's budget lasts. At 1e-3 a barrel under
+#: gravity often stops at two levels, its error |q_1 - q_0| / 3 ~ 7e-4 E, and that error,
+#: not the bracket, is most of a crossing's uncertainty: at theta 30 deg, Bo 0.0044, V_R 59
+#: the barrel is 50.4207 +- 0.036 at 1e-3 and 50.384976 +- 2.5e-5 at 3e-4 (three levels,
+#: Richardson; 3.2 s against 1.1 s), the clamshell 50.46366 +- 0.0009 at both.
+CROSSING_ACCURACIES = (1e-3, 3e-4, 1e-4)
+#: Time budget [s] of one solve of the energy search (a finer pass's solves also get no more
+#: than what is left of the point's budget).
+SOLVE_TIME = 300.0
 #: Accuracy of the solves that test a start for stability.
 START_ACCURACY = 1e-2
 #: A barrel under gravity is also started at this multiple of its weightless roll-up volume.
@@ -294,7 +304,7 @@ def _reached(lim, start):
     return float(values[-1]) if len(values) else float(start)
 
 
-def _energy(volume, theta, bond, shape, accuracy):
+def _energy(volume, theta, bond, shape, accuracy, max_time=SOLVE_TIME):
     """(energy, error) of the shape at this volume, or None when it is not a stable
     equilibrium of that shape (it turned into the other, did not converge, or is unstable:
     the line compares the shapes where both are stable, and a solve can land on an unstable
@@ -302,17 +312,17 @@ def _energy(volume, theta, bond, shape, accuracy):
     gravity near its roll-up, clam3d.outcomes.DESCENT_START)."""
     import clam3d
 
-    eq = clam3d.solve(_scene(volume, theta, bond, shape), accuracy=accuracy, max_time=300.0)
+    eq = clam3d.solve(_scene(volume, theta, bond, shape), accuracy=accuracy, max_time=max_time)
     if not eq.converged or eq.morphology != shape or eq.stable is False:
         return None
     return eq.energy, eq.energy_error
 
 
-def _difference(volume, theta, bond, accuracy):
+def _difference(volume, theta, bond, accuracy, max_time=SOLVE_TIME):
     """(E_clamshell - E_barrel, its error) at a volume and accuracy; None where either shape
-    has no equilibrium of its own morphology."""
-    b = _energy(volume, theta, bond, "barrel", accuracy)
-    c = _energy(volume, theta, bond, "clamshell", accuracy)
+    has no equilibrium of its own morphology. ``max_time`` [s]: each shape's solve."""
+    b = _energy(volume, theta, bond, "barrel", accuracy, max_time)
+    c = _energy(volume, theta, bond, "clamshell", accuracy, max_time)
     if b is None or c is None:
         return None
     return c[0] - b[0], b[1] + c[1]
@@ -336,7 +346,10 @@ def equal_energy_bands(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=18
     regula falsi in log V at ENERGY_ACCURACY (the energies near the line differ by ~1e-4
     relative, so a coarse sign is trusted only to bracket), until the bracket is within
     ``tolerance`` or the difference is within its error. The uncertainty is the remaining
-    bracket plus the shift the energies' errors allow, err / |d(E_c - E_b)/dV|.
+    bracket plus the shift the energies' errors allow, err / |d(E_c - E_b)/dV|; while it
+    exceeds ``tolerance`` the crossing is located again at the finer CROSSING_ACCURACIES, as
+    far as ``max_time`` [s] allows (checked between solves; a solve of the first pass may run
+    SOLVE_TIME past it, one of a finer pass no further than the budget).
 
     ``within``: the volume intervals [(lo, hi), ...] where both shapes are stable (the
     overlap of the limit curves' windows, overlap_windows). Given, each interval is sampled
@@ -364,10 +377,8 @@ def equal_energy_bands(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=18
             if d is not None:
                 samples.append((v, d[0], d[1]))
         runs.append(samples)
-    pairs = [((va, da), (vb, db)) for samples in runs
-             for (va, da, _), (vb, db, _) in zip(samples, samples[1:])]
     preferences = [p for p in map(_one_sign, runs) if p is not None]
-    return _refine_crossings(pairs, theta, bond, tolerance, max_time, t0), preferences
+    return _refine_crossings(runs, theta, bond, tolerance, max_time, t0), preferences
 
 
 def _one_sign(samples):
@@ -395,40 +406,126 @@ def _energy_grids(volumes, within):
     return grids
 
 
-def _refine_crossings(pairs, theta, bond, tolerance, max_time, t0):
-    """Each sign change between consecutive samples, refined (equal_energy)."""
+def _refine_crossings(runs, theta, bond, tolerance, max_time, t0):
+    """Each sign change between consecutive samples of a run [(V, E_c - E_b, err), ...],
+    refined (equal_energy)."""
+    out, brackets = [], set()
+    for samples in runs:
+        volumes = [v for v, _, _ in samples]
+        coarse = {(v, math.inf): (d, e) for v, d, e in samples}  # the samples' differences
+        for k, ((_, da, _), (_, db, _)) in enumerate(zip(samples, samples[1:])):
+            if da * db > 0.0 or time.perf_counter() - t0 > max_time:
+                continue
+            crossing, bracket = _located(volumes, k, db > 0.0, coarse, theta, bond,
+                                         tolerance, max_time, t0)
+            if crossing is not None and bracket not in brackets:
+                brackets.add(bracket)
+                out.append(crossing)
+    return out
+
+
+def _located(volumes, k, rising, coarse, theta, bond, tolerance, max_time, t0):
+    """The crossing the samples bracket in [volumes[k], volumes[k + 1]], located at
+    CROSSING_ACCURACIES in turn until its uncertainty is within ``tolerance`` (relative) or
+    the budget is spent; (Crossing or None, the bracket's ends).
+
+    A finer pass that finds one sign at both ends, each outside its errors, moves its
+    bracket a sample that way (``rising``: E_c - E_b grows with V across the line): the
+    coarser errors had put the sign change in the wrong interval (theta 30 deg, Bo 0.0044:
+    the barrel 0.036 too high at 1e-3, and the line below the samples' bracket [31, 78]).
+    Where no sample is left that way, the line is not within the band: no crossing. A pass
+    that fails, or is no tighter, keeps the coarser crossing and its reason says so.
+    ``coarse``: {(V, inf): (E_c - E_b, err)} of the samples."""
+    crossing, cache, moved = None, dict(coarse), False
+    lo, hi = k, k + 1
+    for accuracy in CROSSING_ACCURACIES:
+        left = max_time - (time.perf_counter() - t0)
+        if crossing is not None and (crossing.uncertainty <= tolerance * crossing.volume
+                                     or left <= 0.0):
+            break
+        solve_time = SOLVE_TIME if crossing is None else min(SOLVE_TIME, left)
+        while True:
+            found, why, sign = _refine_pair(volumes[lo], volumes[hi], theta, bond, accuracy,
+                                            tolerance, max_time, t0, solve_time, cache)
+            if why != "one sign" or crossing is None:
+                break
+            step = -1 if (sign > 0.0) == rising else 1  # the line lies below / above
+            if not (0 <= lo + step and hi + step < len(volumes)):
+                return None, (volumes[lo], volumes[hi])
+            lo, hi, moved = lo + step, hi + step, True
+        if why == "one sign" or (found is None and (crossing is None or moved)):
+            return None, (volumes[lo], volumes[hi])  # moved: the coarser crossing is refuted
+        if not moved and crossing is not None and (
+                found is None or found.uncertainty >= crossing.uncertainty):
+            why = why or f"{found.volume:.6g} +- {found.uncertainty:.2g} there, no tighter"
+            return replace(crossing, reason=crossing.reason + (
+                f"; not refined at accuracy {accuracy:g}: {why}")), (volumes[lo], volumes[hi])
+        crossing = found
+    return crossing, (volumes[lo], volumes[hi])
+
+
+def _refine_pair(va, vb, theta, bond, accuracy, tolerance, max_time, t0, solve_time, cache):
+    """One pass of _located at one accuracy: regula falsi in log V on [va, vb].
+    (Crossing, "", 0) or (None, why, the ends' sign): why "one sign" where the ends'
+    differences agree in sign (at a finer accuracy: each outside its errors), else the
+    failure. ``cache``: {(V, accuracy): difference} of the ends already solved."""
     from clam3d.accuracy import COMPARE_SAFETY
 
-    out = []
-    for (va, da), (vb, db) in pairs:
-        if da * db > 0.0 or time.perf_counter() - t0 > max_time:
-            continue
-        ends = [_difference(v, theta, bond, ENERGY_ACCURACY) for v in (va, vb)]
-        if None in ends or ends[0][0] * ends[1][0] > 0.0:
-            continue  # the coarse sign change does not survive the finer energies
-        (lo, (dlo, elo)), (hi, (dhi, ehi)) = (va, ends[0]), (vb, ends[1])
-        err, level = max(elo, ehi), None
-        for _ in range(12):
-            if hi / lo - 1.0 <= tolerance or time.perf_counter() - t0 > max_time:
-                break
-            # regula falsi in log V, kept inside the bracket's middle 80 %
-            u = math.log(lo) + (math.log(hi) - math.log(lo)) * dlo / (dlo - dhi)
-            u = min(max(u, math.log(lo) + 0.1 * math.log(hi / lo)),
-                    math.log(hi) - 0.1 * math.log(hi / lo))
-            mid = math.exp(u)
-            d = _difference(mid, theta, bond, ENERGY_ACCURACY)
-            if d is None:
-                break
-            err = max(err, d[1])
-            if abs(d[0]) <= COMPARE_SAFETY * d[1]:
-                level = mid  # equal within the errors here: no finer bracket can be trusted
-                break
-            if d[0] * dlo > 0.0:
-                lo, dlo = mid, d[0]
-            else:
-                hi, dhi = mid, d[0]
-        out.append(_crossing(theta, lo, hi, dlo, dhi, err, level))
-    return out
+    for v in (va, vb):
+        if (v, accuracy) not in cache:
+            cache[(v, accuracy)] = _difference(v, theta, bond, accuracy, max_time=solve_time)
+    ends = [cache[(v, accuracy)] for v in (va, vb)]
+    own = [e is not None for e in ends]
+    if accuracy != CROSSING_ACCURACIES[0]:
+        # an end whose finer solve fails keeps the sign a coarser one gave it outside its
+        # errors (theta 30 deg, Bo 0.0044, V_R 27.2: -0.27 +- 0.075 at 1e-2, nothing at
+        # 3e-4); that end's coarse error is not the line's (it bounds the sign only)
+        ends = [e if e is not None else _trusted(cache, v) for e, v in zip(ends, (va, vb))]
+    if None in ends or not any(own):
+        return None, "a solve at an end did not give both shapes' stable equilibria", 0.0
+    if ends[0][0] * ends[1][0] > 0.0:
+        sign = math.copysign(1.0, ends[0][0])
+        if accuracy == CROSSING_ACCURACIES[0] or all(abs(d) > COMPARE_SAFETY * e
+                                                     for d, e in ends):
+            return None, "one sign", sign  # the sign change is not in this bracket
+        return None, "the ends' differences have one sign, within their errors", sign
+    (lo, (dlo, _)), (hi, (dhi, _)) = (va, ends[0]), (vb, ends[1])
+    err, level = max(e for (_, e), o in zip(ends, own) if o), None
+    for _ in range(12):
+        if hi / lo - 1.0 <= tolerance or time.perf_counter() - t0 > max_time:
+            break
+        # regula falsi in log V, kept inside the bracket's middle 80 %
+        u = math.log(lo) + (math.log(hi) - math.log(lo)) * dlo / (dlo - dhi)
+        u = min(max(u, math.log(lo) + 0.1 * math.log(hi / lo)),
+                math.log(hi) - 0.1 * math.log(hi / lo))
+        mid = math.exp(u)
+        d = _difference(mid, theta, bond, accuracy, max_time=solve_time)
+        if d is None:
+            break
+        err = max(err, d[1])
+        if abs(d[0]) <= COMPARE_SAFETY * d[1]:
+            level = mid  # equal within the errors here: no finer bracket can be trusted
+            break
+        if d[0] * dlo > 0.0:
+            lo, dlo = mid, d[0]
+        else:
+            hi, dhi = mid, d[0]
+    found = _crossing(theta, lo, hi, dlo, dhi, err, level)
+    if accuracy != CROSSING_ACCURACIES[0]:
+        found = replace(found, reason=found.reason + f" at accuracy {accuracy:g}")
+    return found, "", 0.0
+
+
+def _trusted(cache, volume):
+    """The finest difference the cache holds at ``volume`` that is outside its errors (its
+    sign can be trusted), or None."""
+    from clam3d.accuracy import COMPARE_SAFETY
+
+    held = sorted((a, d) for (v, a), d in cache.items() if v == volume and d is not None)
+    for _, d in held:
+        if abs(d[0]) > COMPARE_SAFETY * d[1]:
+            return d
+    return None
 
 
 def _crossing(theta, lo, hi, dlo, dhi, err, level=None):

@@ -123,7 +123,7 @@ def test_a_coarse_energy_sign_within_its_errors_is_refined_before_it_counts(monk
     # than the difference; the finer ones change sign at V_R 30
     asked = []
 
-    def difference(volume, theta, bond, accuracy):
+    def difference(volume, theta, bond, accuracy, **_):
         asked.append(accuracy)
         d = 0.1 * math.log(volume / 30.0)
         return (abs(d) + 0.01, 1.0) if accuracy == maps.START_ACCURACY else (d, 1e-4)
@@ -165,7 +165,7 @@ def test_the_equal_energy_search_is_held_to_where_both_shapes_are_stable(monkeyp
     # both are stable) and at 300 (outside it, where only one shape is stable)
     asked = []
 
-    def difference(volume, theta, bond, accuracy):
+    def difference(volume, theta, bond, accuracy, **_):
         asked.append(volume)
         return (volume - 10.0) * (volume - 300.0) * 1e-3, 1e-6
     monkeypatch.setattr(maps, "_difference", difference)
@@ -276,12 +276,59 @@ def test_a_crossing_equal_within_its_errors_is_uncertain_by_the_shift_they_allow
     # the old answer claimed +- 0.02 there (a slope made up from a bracket of zero width)
     from clam3d.accuracy import COMPARE_SAFETY
 
-    monkeypatch.setattr(maps, "_difference", lambda v, *a: ((v - 10.0) * 1e-3, 0.005))
+    monkeypatch.setattr(maps, "_difference", lambda v, *a, **_: ((v - 10.0) * 1e-3, 0.005))
     (found,) = maps.equal_energy(0.0218, 15.0, within=[(5.0, 60.0)])
     shift = COMPARE_SAFETY * 0.005 / 1e-3
     assert abs(found.uncertainty - shift) < 0.01 * shift
     assert abs(found.volume - 10.0) <= found.uncertainty
     assert "zero within its errors" in found.reason
+
+
+def test_a_crossing_uncertain_by_its_errors_is_located_again_at_finer_accuracies(monkeypatch):
+    # E_c - E_b = 0.005 (V - 30) with errors 50 x the accuracy asked (the barrel under
+    # gravity at two levels): at 1e-3 the errors alone allow +- 20 in V, at 1e-4 +- 2; the
+    # line is at 30 and every pass must say so within its uncertainty
+    asked = []
+
+    def difference(volume, theta, bond, accuracy, **_):
+        asked.append(accuracy)
+        return 0.005 * (volume - 30.0), 50.0 * accuracy
+
+    monkeypatch.setattr(maps, "_difference", difference)
+    (found,) = maps.equal_energy(0.0218, 15.0, within=[(5.0, 200.0)])
+    assert set(maps.CROSSING_ACCURACIES) <= set(asked)
+    assert abs(found.volume - 30.0) <= found.uncertainty < 2.2
+    assert "at accuracy 0.0001" in found.reason
+    # within the tolerance at the first accuracy: no finer solve
+    asked.clear()
+    monkeypatch.setattr(maps, "_difference", lambda v, t, b, a, **_: (
+        asked.append(a) or (0.005 * (v - 30.0), 1e-6)))
+    (found,) = maps.equal_energy(0.0218, 15.0, within=[(5.0, 200.0)])
+    assert min(asked) == maps.ENERGY_ACCURACY and found.uncertainty <= 0.02 * found.volume
+    # a finer pass whose solves fail keeps the coarser crossing, and says so
+    monkeypatch.setattr(maps, "_difference", lambda v, t, b, a, **_: (
+        None if a < maps.ENERGY_ACCURACY else (0.005 * (v - 30.0), 50.0 * a)))
+    (found,) = maps.equal_energy(0.0218, 15.0, within=[(5.0, 200.0)])
+    assert abs(found.volume - 30.0) <= found.uncertainty and found.uncertainty > 10.0
+    assert "not refined at accuracy 0.0003" in found.reason
+
+
+def test_a_finer_pass_follows_the_line_out_of_the_coarse_bracket(monkeypatch):
+    # the coarse energies put the line at 80 (a barrel at two levels too high by its
+    # error); the finer ones at 20, two samples lower: the finer pass moves its bracket
+    # there, and the coarse crossing is not kept
+    def difference(volume, theta, bond, accuracy, **_):
+        if accuracy >= maps.ENERGY_ACCURACY:
+            return 0.005 * (volume - 80.0), 0.05
+        return 0.005 * (volume - 20.0), 1e-4
+
+    monkeypatch.setattr(maps, "_difference", difference)
+    (found,) = maps.equal_energy(0.0218, 15.0, within=[(5.0, 200.0)])
+    assert abs(found.volume - 20.0) <= found.uncertainty <= 0.02 * 20.0
+    # the finer line outside the band (below its lowest sample): no crossing claimed
+    monkeypatch.setattr(maps, "_difference", lambda v, t, b, a, **_: (
+        (0.005 * (v - 80.0), 0.05) if a >= maps.ENERGY_ACCURACY else (0.005 * (v - 1.0), 1e-4)))
+    assert maps.equal_energy(0.0218, 15.0, within=[(5.0, 200.0)]) == []
 
 
 def test_a_barrel_is_also_started_just_above_its_weightless_rollup():
