@@ -58,8 +58,9 @@ ENERGY_ACCURACY = 1e-3
 #: Richardson; 3.2 s against 1.1 s), the clamshell 50.46366 +- 0.0009 at both.
 CROSSING_ACCURACIES = (1e-3, 3e-4, 1e-4)
 #: Time budget [s] of one solve of the energy search (a finer pass's solves also get no more
-#: than what is left of the point's budget).
+#: than what is left of the point's budget), and the least a finer pass starts one with.
 SOLVE_TIME = 300.0
+MIN_SOLVE_TIME = 5.0
 #: Accuracy of the solves that test a start for stability.
 START_ACCURACY = 1e-2
 #: A barrel under gravity is also started at this multiple of its weightless roll-up volume.
@@ -114,7 +115,8 @@ class Crossing:
         "exact" (the roll-up at Bo = 0), "equal energy", or "failed".
     stable_side : str
         For a limit: "above" or "below", the side on which the shape is stable; for the
-        equal-energy line, the shape preferred above it ("barrel" / "clamshell").
+        equal-energy line, the shape preferred above it ("barrel" / "clamshell"; "unknown"
+        for a failed one).
     reason : str
     """
 
@@ -304,7 +306,7 @@ def _reached(lim, start):
     return float(values[-1]) if len(values) else float(start)
 
 
-def _energy(volume, theta, bond, shape, accuracy, max_time=SOLVE_TIME):
+def _energy(volume, theta, bond, shape, accuracy, max_time=SOLVE_TIME, fallback_time=None):
     """(energy, error) of the shape at this volume, or None when it is not a stable
     equilibrium of that shape (it turned into the other, did not converge, or is unstable:
     the line compares the shapes where both are stable, and a solve can land on an unstable
@@ -312,17 +314,20 @@ def _energy(volume, theta, bond, shape, accuracy, max_time=SOLVE_TIME):
     gravity near its roll-up, clam3d.outcomes.DESCENT_START)."""
     import clam3d
 
-    eq = clam3d.solve(_scene(volume, theta, bond, shape), accuracy=accuracy, max_time=max_time)
+    extra = {} if fallback_time is None else {"fallback_time": fallback_time}
+    eq = clam3d.solve(_scene(volume, theta, bond, shape), accuracy=accuracy, max_time=max_time,
+                      **extra)
     if not eq.converged or eq.morphology != shape or eq.stable is False:
         return None
     return eq.energy, eq.energy_error
 
 
-def _difference(volume, theta, bond, accuracy, max_time=SOLVE_TIME):
+def _difference(volume, theta, bond, accuracy, max_time=SOLVE_TIME, fallback_time=None):
     """(E_clamshell - E_barrel, its error) at a volume and accuracy; None where either shape
-    has no equilibrium of its own morphology. ``max_time`` [s]: each shape's solve."""
-    b = _energy(volume, theta, bond, "barrel", accuracy, max_time)
-    c = _energy(volume, theta, bond, "clamshell", accuracy, max_time)
+    has no equilibrium of its own morphology. ``max_time``, ``fallback_time`` [s]: each
+    shape's solve (clam3d.solve; None: its default fallback budget)."""
+    b = _energy(volume, theta, bond, "barrel", accuracy, max_time, fallback_time)
+    c = _energy(volume, theta, bond, "clamshell", accuracy, max_time, fallback_time)
     if b is None or c is None:
         return None
     return c[0] - b[0], b[1] + c[1]
@@ -433,30 +438,41 @@ def _located(volumes, k, rising, coarse, theta, bond, tolerance, max_time, t0):
     bracket a sample that way (``rising``: E_c - E_b grows with V across the line): the
     coarser errors had put the sign change in the wrong interval (theta 30 deg, Bo 0.0044:
     the barrel 0.036 too high at 1e-3, and the line below the samples' bracket [31, 78]).
-    Where no sample is left that way, the line is not within the band: no crossing. A pass
-    that fails, or is no tighter, keeps the coarser crossing and its reason says so.
+    Where no sample is left that way, the line is not within the band: no crossing; where
+    the line is not found again (the budget, a failed solve), a failed Crossing says so. A
+    pass that fails, or is no tighter, keeps the coarser crossing and its reason says so.
     ``coarse``: {(V, inf): (E_c - E_b, err)} of the samples."""
-    crossing, cache, moved = None, dict(coarse), False
+    crossing, cache = None, dict(coarse)
     lo, hi = k, k + 1
     for accuracy in CROSSING_ACCURACIES:
-        left = max_time - (time.perf_counter() - t0)
         if crossing is not None and (crossing.uncertainty <= tolerance * crossing.volume
-                                     or left <= 0.0):
+                                     or time.perf_counter() - t0 >= max_time):
             break
-        solve_time = SOLVE_TIME if crossing is None else min(SOLVE_TIME, left)
-        while True:
-            found, why, sign = _refine_pair(volumes[lo], volumes[hi], theta, bond, accuracy,
-                                            tolerance, max_time, t0, solve_time, cache)
-            if why != "one sign" or crossing is None:
-                break
+        limit = None if crossing is None else t0 + max_time  # a finer pass: hard budget
+        found, why, sign = _refine_pair(volumes[lo], volumes[hi], theta, bond, accuracy,
+                                        tolerance, max_time, t0, limit, cache)
+        if crossing is None:  # the first pass: the samples' sign change, or none
+            if found is None:
+                return None, (volumes[lo], volumes[hi])
+            crossing = found
+            continue
+        refuted = why == "one sign"
+        while why == "one sign":
             step = -1 if (sign > 0.0) == rising else 1  # the line lies below / above
             if not (0 <= lo + step and hi + step < len(volumes)):
                 return None, (volumes[lo], volumes[hi])
-            lo, hi, moved = lo + step, hi + step, True
-        if why == "one sign" or (found is None and (crossing is None or moved)):
-            return None, (volumes[lo], volumes[hi])  # moved: the coarser crossing is refuted
-        if not moved and crossing is not None and (
-                found is None or found.uncertainty >= crossing.uncertainty):
+            if time.perf_counter() > limit:
+                why = "the budget ran out"
+                break
+            lo, hi = lo + step, hi + step
+            found, why, sign = _refine_pair(volumes[lo], volumes[hi], theta, bond, accuracy,
+                                            tolerance, max_time, t0, limit, cache)
+        if refuted and found is None:
+            return Crossing("equal energy", theta, math.nan, math.nan, "failed", "unknown",
+                            f"{crossing.reason}; at accuracy {accuracy:g} E_clamshell - "
+                            f"E_barrel has one sign across that bracket, outside its errors, "
+                            f"and the line was not found again: {why}"), ("failed", volumes[k])
+        if found is None or (not refuted and found.uncertainty >= crossing.uncertainty):
             why = why or f"{found.volume:.6g} +- {found.uncertainty:.2g} there, no tighter"
             return replace(crossing, reason=crossing.reason + (
                 f"; not refined at accuracy {accuracy:g}: {why}")), (volumes[lo], volumes[hi])
@@ -464,16 +480,18 @@ def _located(volumes, k, rising, coarse, theta, bond, tolerance, max_time, t0):
     return crossing, (volumes[lo], volumes[hi])
 
 
-def _refine_pair(va, vb, theta, bond, accuracy, tolerance, max_time, t0, solve_time, cache):
+def _refine_pair(va, vb, theta, bond, accuracy, tolerance, max_time, t0, limit, cache):
     """One pass of _located at one accuracy: regula falsi in log V on [va, vb].
     (Crossing, "", 0) or (None, why, the ends' sign): why "one sign" where the ends'
     differences agree in sign (at a finer accuracy: each outside its errors), else the
-    failure. ``cache``: {(V, accuracy): difference} of the ends already solved."""
+    failure. ``cache``: {(V, accuracy): difference} of the ends already solved. ``limit``:
+    None (each solve SOLVE_TIME, as the samples'), or the perf_counter time no solve may run
+    past (fallbacks included; a solve that would is not started)."""
     from clam3d.accuracy import COMPARE_SAFETY
 
     for v in (va, vb):
         if (v, accuracy) not in cache:
-            cache[(v, accuracy)] = _difference(v, theta, bond, accuracy, max_time=solve_time)
+            cache[(v, accuracy)] = _bounded(v, theta, bond, accuracy, limit)
     ends = [cache[(v, accuracy)] for v in (va, vb)]
     own = [e is not None for e in ends]
     if accuracy != CROSSING_ACCURACIES[0]:
@@ -499,7 +517,7 @@ def _refine_pair(va, vb, theta, bond, accuracy, tolerance, max_time, t0, solve_t
         u = min(max(u, math.log(lo) + 0.1 * math.log(hi / lo)),
                 math.log(hi) - 0.1 * math.log(hi / lo))
         mid = math.exp(u)
-        d = _difference(mid, theta, bond, accuracy, max_time=solve_time)
+        d = _bounded(mid, theta, bond, accuracy, limit)
         if d is None:
             break
         err = max(err, d[1])
@@ -514,6 +532,19 @@ def _refine_pair(va, vb, theta, bond, accuracy, tolerance, max_time, t0, solve_t
     if accuracy != CROSSING_ACCURACIES[0]:
         found = replace(found, reason=found.reason + f" at accuracy {accuracy:g}")
     return found, "", 0.0
+
+
+def _bounded(volume, theta, bond, accuracy, limit):
+    """_difference with each solve held to what is left before ``limit`` (None: SOLVE_TIME
+    each): half of it for each shape's direct solve and its fallbacks; None once too little
+    is left to start one (MIN_SOLVE_TIME)."""
+    if limit is None:
+        return _difference(volume, theta, bond, accuracy)
+    left = limit - time.perf_counter()
+    if left < 2.0 * MIN_SOLVE_TIME:
+        return None
+    each = min(SOLVE_TIME, left / 4.0)  # per shape: the direct solve, then its fallbacks
+    return _difference(volume, theta, bond, accuracy, max_time=each, fallback_time=each)
 
 
 def _trusted(cache, volume):

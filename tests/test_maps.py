@@ -329,6 +329,34 @@ def test_a_finer_pass_follows_the_line_out_of_the_coarse_bracket(monkeypatch):
     monkeypatch.setattr(maps, "_difference", lambda v, t, b, a, **_: (
         (0.005 * (v - 80.0), 0.05) if a >= maps.ENERGY_ACCURACY else (0.005 * (v - 1.0), 1e-4)))
     assert maps.equal_energy(0.0218, 15.0, within=[(5.0, 200.0)]) == []
+    # refuted at the coarse bracket, and the finer solves fail below 50: the line is not
+    # found again, and a failed crossing says so (never the refuted one as an answer)
+    monkeypatch.setattr(maps, "_difference", lambda v, t, b, a, **_: (
+        (0.005 * (v - 80.0), 0.5) if a >= maps.ENERGY_ACCURACY else
+        ((0.005 * (v - 20.0), 1e-4) if v > 50.0 else None)))
+    (failed,) = maps.equal_energy(0.0218, 15.0, within=[(5.0, 200.0)])
+    assert failed.kind == "failed" and math.isnan(failed.volume)
+    assert "not found again" in failed.reason
+
+
+def test_a_finer_pass_keeps_to_the_points_budget(monkeypatch):
+    # finer solves that would take 30 s each: a pass that cannot afford one starts none,
+    # and the coarser crossing is kept with the reason
+    clock, finer = [0.0], []
+    monkeypatch.setattr(maps.time, "perf_counter", lambda: clock[0])
+
+    def difference(volume, theta, bond, accuracy, max_time=300.0, fallback_time=None):
+        if accuracy < maps.ENERGY_ACCURACY:
+            finer.append((max_time, fallback_time, 40.0 - clock[0]))
+        clock[0] += 1.0 if accuracy >= maps.ENERGY_ACCURACY else 30.0
+        return 0.005 * (volume - 30.0), 50.0 * accuracy
+
+    monkeypatch.setattr(maps, "_difference", difference)
+    (found,) = maps.equal_energy(0.0218, 15.0, within=[(5.0, 200.0)], max_time=40.0)
+    assert len(finer) == 1  # one finer solve fits what is left; none is started after it
+    # the solve and its fallbacks, for each of the two shapes, get what is left between them
+    assert all(4.0 * t <= left + 1e-9 and f == t for t, f, left in finer)
+    assert abs(found.volume - 30.0) <= found.uncertainty and "not refined" in found.reason
 
 
 def test_a_barrel_is_also_started_just_above_its_weightless_rollup():
