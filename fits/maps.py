@@ -383,7 +383,8 @@ def equal_energy_bands(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=18
                 samples.append((v, d[0], d[1]))
         runs.append(samples)
     preferences = [p for p in map(_one_sign, runs) if p is not None]
-    return _refine_crossings(runs, theta, bond, tolerance, max_time, t0), preferences
+    crossings, beyond = _refine_crossings(runs, theta, bond, tolerance, max_time, t0)
+    return crossings, preferences + beyond
 
 
 def _one_sign(samples):
@@ -413,8 +414,9 @@ def _energy_grids(volumes, within):
 
 def _refine_crossings(runs, theta, bond, tolerance, max_time, t0):
     """Each sign change between consecutive samples of a run [(V, E_c - E_b, err), ...],
-    refined (equal_energy)."""
-    out, brackets = [], set()
+    refined (equal_energy): (crossings, bands of one sign [(lo, hi, lower shape)] where a
+    finer pass found the line beyond the run's samples)."""
+    out, brackets, beyond = [], set(), []
     for samples in runs:
         volumes = [v for v, _, _ in samples]
         coarse = {(v, math.inf): (d, e) for v, d, e in samples}  # the samples' differences
@@ -423,22 +425,26 @@ def _refine_crossings(runs, theta, bond, tolerance, max_time, t0):
                 continue
             crossing, bracket = _located(volumes, k, db > 0.0, coarse, theta, bond,
                                          tolerance, max_time, t0)
-            if crossing is not None and bracket not in brackets:
+            if isinstance(crossing, tuple):
+                beyond.append(crossing)
+            elif crossing is not None and bracket not in brackets:
                 brackets.add(bracket)
                 out.append(crossing)
-    return out
+    return out, beyond
 
 
 def _located(volumes, k, rising, coarse, theta, bond, tolerance, max_time, t0):
     """The crossing the samples bracket in [volumes[k], volumes[k + 1]], located at
     CROSSING_ACCURACIES in turn until its uncertainty is within ``tolerance`` (relative) or
-    the budget is spent; (Crossing or None, the bracket's ends).
+    the budget is spent: (a Crossing, a band of one sign (lo, hi, shape), or None; the
+    bracket's ends).
 
     A finer pass that finds one sign at both ends, each outside its errors, moves its
     bracket a sample that way (``rising``: E_c - E_b grows with V across the line): the
     coarser errors had put the sign change in the wrong interval (theta 30 deg, Bo 0.0044:
     the barrel 0.036 too high at 1e-3, and the line below the samples' bracket [31, 78]).
-    Where no sample is left that way, the line is not within the band: no crossing; where
+    Where no sample is left that way, the line is not within the band: no crossing, and the
+    last bracket is returned as a band of one sign, (lo, hi, the lower shape); where
     the line is not found again (the budget, a failed solve), a failed Crossing says so. A
     pass that fails, or is no tighter, keeps the coarser crossing and its reason says so.
     ``coarse``: {(V, inf): (E_c - E_b, err)} of the samples."""
@@ -460,7 +466,8 @@ def _located(volumes, k, rising, coarse, theta, bond, tolerance, max_time, t0):
         while why == "one sign":
             step = -1 if (sign > 0.0) == rising else 1  # the line lies below / above
             if not (0 <= lo + step and hi + step < len(volumes)):
-                return None, (volumes[lo], volumes[hi])
+                lower = "barrel" if sign > 0.0 else "clamshell"
+                return (volumes[lo], volumes[hi], lower), (volumes[lo], volumes[hi])
             if time.perf_counter() > limit:
                 why = "the budget ran out"
                 break

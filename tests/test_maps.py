@@ -328,7 +328,10 @@ def test_a_finer_pass_follows_the_line_out_of_the_coarse_bracket(monkeypatch):
     # the finer line outside the band (below its lowest sample): no crossing claimed
     monkeypatch.setattr(maps, "_difference", lambda v, t, b, a, **_: (
         (0.005 * (v - 80.0), 0.05) if a >= maps.ENERGY_ACCURACY else (0.005 * (v - 1.0), 1e-4)))
-    assert maps.equal_energy(0.0218, 15.0, within=[(5.0, 200.0)]) == []
+    crossings, bands = maps.equal_energy_bands(0.0218, 15.0, within=[(5.0, 200.0)])
+    assert crossings == [] and len(bands) == 1
+    lo, hi, shape = bands[0]  # the finer ends of the lowest bracket, the barrel lower at both
+    assert shape == "barrel" and 5.0 < lo < hi < 15.0
     # refuted at the coarse bracket, and the finer solves fail below 50: the line is not
     # found again, and a failed crossing says so (never the refuted one as an answer)
     monkeypatch.setattr(maps, "_difference", lambda v, t, b, a, **_: (
