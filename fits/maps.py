@@ -353,8 +353,9 @@ def equal_energy_bands(bond, theta, volumes=VOLUMES, tolerance=0.02, max_time=18
     ``tolerance`` or the difference is within its error. The uncertainty is the remaining
     bracket plus the shift the energies' errors allow, err / |d(E_c - E_b)/dV|; while it
     exceeds ``tolerance`` the crossing is located again at the finer CROSSING_ACCURACIES, as
-    far as ``max_time`` [s] allows (checked between solves; a solve of the first pass may run
-    SOLVE_TIME past it, one of a finer pass no further than the budget).
+    far as ``max_time`` [s] allows (checked between solves: a sample's or a first-pass solve
+    may run past it by its own budget, SOLVE_TIME and clam3d.solve's fallbacks; a finer
+    pass's solves are held within it).
 
     ``within``: the volume intervals [(lo, hi), ...] where both shapes are stable (the
     overlap of the limit curves' windows, overlap_windows). Given, each interval is sampled
