@@ -424,11 +424,11 @@ def _refine_crossings(runs, theta, bond, tolerance, max_time, t0):
         for k, ((_, da, _), (_, db, _)) in enumerate(zip(samples, samples[1:])):
             if da * db > 0.0 or time.perf_counter() - t0 > max_time:
                 continue
-            crossing, bracket = _located(volumes, k, db > 0.0, coarse, theta, bond,
-                                         tolerance, max_time, t0)
-            if isinstance(crossing, tuple):
-                beyond.append(crossing)
-            elif crossing is not None and bracket not in brackets:
+            crossing, bracket, band = _located(volumes, k, db > 0.0, coarse, theta, bond,
+                                               tolerance, max_time, t0)
+            if band is not None:
+                beyond.append(band)
+            if crossing is not None and bracket not in brackets:
                 brackets.add(bracket)
                 out.append(crossing)
     return out, beyond
@@ -437,8 +437,8 @@ def _refine_crossings(runs, theta, bond, tolerance, max_time, t0):
 def _located(volumes, k, rising, coarse, theta, bond, tolerance, max_time, t0):
     """The crossing the samples bracket in [volumes[k], volumes[k + 1]], located at
     CROSSING_ACCURACIES in turn until its uncertainty is within ``tolerance`` (relative) or
-    the budget is spent: (a Crossing, a band of one sign (lo, hi, shape), or None; the
-    bracket's ends).
+    the budget is spent: (Crossing or None, the bracket's ends, a band of one sign
+    (lo, hi, shape) or None).
 
     A finer pass that finds one sign at both ends, each outside its errors, moves its
     bracket a sample that way (``rising``: E_c - E_b grows with V across the line): the
@@ -460,7 +460,7 @@ def _located(volumes, k, rising, coarse, theta, bond, tolerance, max_time, t0):
                                         tolerance, max_time, t0, limit, cache)
         if crossing is None:  # the first pass: the samples' sign change, or none
             if found is None:
-                return None, (volumes[lo], volumes[hi])
+                return None, (volumes[lo], volumes[hi]), None
             crossing = found
             continue
         refuted = why == "one sign"
@@ -468,7 +468,7 @@ def _located(volumes, k, rising, coarse, theta, bond, tolerance, max_time, t0):
             step = -1 if (sign > 0.0) == rising else 1  # the line lies below / above
             if not (0 <= lo + step and hi + step < len(volumes)):
                 lower = "barrel" if sign > 0.0 else "clamshell"
-                return (volumes[lo], volumes[hi], lower), (volumes[lo], volumes[hi])
+                return None, (volumes[lo], volumes[hi]), (volumes[lo], volumes[hi], lower)
             if time.perf_counter() > limit:
                 why = "the budget ran out"
                 break
@@ -476,16 +476,18 @@ def _located(volumes, k, rising, coarse, theta, bond, tolerance, max_time, t0):
             found, why, sign = _refine_pair(volumes[lo], volumes[hi], theta, bond, accuracy,
                                             tolerance, max_time, t0, limit, cache)
         if refuted and found is None:
-            return Crossing("equal energy", theta, math.nan, math.nan, "failed", "unknown",
+            lost = Crossing("equal energy", theta, math.nan, math.nan, "failed", "unknown",
                             f"{crossing.reason}; at accuracy {accuracy:g} E_clamshell - "
                             f"E_barrel has one sign across that bracket, outside its errors, "
-                            f"and the line was not found again: {why}"), ("failed", volumes[k])
+                            f"and the line was not found again: {why}")
+            return lost, ("failed", volumes[k]), None
         if found is None or (not refuted and found.uncertainty >= crossing.uncertainty):
             why = why or f"{found.volume:.6g} +- {found.uncertainty:.2g} there, no tighter"
-            return replace(crossing, reason=crossing.reason + (
-                f"; not refined at accuracy {accuracy:g}: {why}")), (volumes[lo], volumes[hi])
+            kept = replace(crossing, reason=crossing.reason + (
+                f"; not refined at accuracy {accuracy:g}: {why}"))
+            return kept, (volumes[lo], volumes[hi]), None
         crossing = found
-    return crossing, (volumes[lo], volumes[hi])
+    return crossing, (volumes[lo], volumes[hi]), None
 
 
 def _refine_pair(va, vb, theta, bond, accuracy, tolerance, max_time, t0, limit, cache):
