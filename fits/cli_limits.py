@@ -12,6 +12,8 @@ import time
 
 EXIT_OK = 0
 EXIT_NOT_LOCATED = 3
+#: ``fiberdrop map``'s default contact angles [deg]: 10 to 80 in 5-deg steps.
+MAP_ANGLES = [10.0 + 5.0 * k for k in range(15)]
 
 
 def add_commands(sub):
@@ -58,8 +60,9 @@ def add_commands(sub):
         "and which is preferred. Points run as a resumable sweep (rerun the same command to "
         "continue); map.csv and map.png are written into --out.")
     p.add_argument("--bond", type=float, required=True, help="Bond number (>= 0)")
-    p.add_argument("--contact-angle", type=_values, default=[10.0 + 5.0 * k for k in range(15)],
-                   metavar="DEG", help="angles: 10,20,30 or start:stop:step (default 10:80:5)")
+    p.add_argument("--contact-angle", type=_values, default=None, metavar="DEG",
+                   help="angles: 10,20,30 or start:stop:step (default 10:80:5; with "
+                   "--from-store, every angle stored)")
     p.add_argument("--volume-min", type=float, default=2.0)
     p.add_argument("--volume-max", type=float, default=1000.0)
     p.add_argument("--tolerance", type=float, default=0.02,
@@ -71,6 +74,10 @@ def add_commands(sub):
     p.add_argument("--max-time", type=float, default=None, metavar="S",
                    help="wall-time budget per point [s]")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--from-store", action="store_true",
+                   help="compute nothing: draw map.csv and map.png from the rows already in "
+                   "--store (the newest of each angle and curve; the angles stored unless "
+                   "--contact-angle is given)")
     p.set_defaults(func=_cmd_map)
 
 
@@ -110,15 +117,23 @@ def _cmd_map(args):
     import os
 
     from .figures import png
-    from .maps import morphology_map
+    from .maps import map_from_store, morphology_map
 
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    os.makedirs(args.out, exist_ok=True)
     store = args.store or os.path.join(args.out, f"map-bo{args.bond:g}.sqlite")
-    mmap = morphology_map(args.bond, args.contact_angle, (args.volume_min, args.volume_max),
-                          store=store, tolerance=args.tolerance, workers=args.workers,
-                          max_time=args.max_time, progress=not args.no_progress)
+    volumes = (args.volume_min, args.volume_max)
+    if args.from_store:
+        if not os.path.exists(store):
+            raise ValueError(f"--from-store needs an existing --store, got {store}")
+        mmap = map_from_store(store, args.bond, args.contact_angle, volumes)
+        os.makedirs(args.out, exist_ok=True)
+    else:
+        os.makedirs(args.out, exist_ok=True)
+        angles = MAP_ANGLES if args.contact_angle is None else args.contact_angle
+        mmap = morphology_map(args.bond, angles, volumes, store=store,
+                              tolerance=args.tolerance, workers=args.workers,
+                              max_time=args.max_time, progress=not args.no_progress)
     csv = mmap.to_csv(os.path.join(args.out, "map.csv"))
     with open(os.path.join(args.out, "map.png"), "wb") as fh:
         fh.write(png(mmap.figure()))

@@ -654,6 +654,7 @@ class MorphologyMap:
     failures : tuple of str
         Points that failed, with their reasons.
     wall_time : float [s]
+        What computing the map took (0 for one read from its store, map_from_store).
     effort : dict
         {(curve, contact_angle): (solves, wall time [s])} of each point as stored (solves
         NaN for a point stored before they were counted).
@@ -859,6 +860,55 @@ def map_points(bond, contact_angles, volumes=VOLUMES, *, tolerance=0.02, max_tim
 def _listed(value):
     """A stored list output (NaN/None when the row has none)."""
     return value if isinstance(value, list) else []
+
+
+def current_rows(frame):
+    """The rows of a map frame that a map shows: the newest finished row of each (bond,
+    contact angle, curve). A point run again (another budget, or an equal-energy point
+    searched in its band after one over the whole range) keeps its older rows in the store;
+    they are superseded, not averaged."""
+    if frame.empty:
+        return frame
+    return (frame.sort_values("finished", kind="stable")
+            .groupby(["bond", "contact_angle", "curve"], sort=False).tail(1)
+            .sort_values(["bond", "contact_angle", "curve"]).reset_index(drop=True))
+
+
+def map_from_store(store, bond, contact_angles=None, volumes=VOLUMES):
+    """The MorphologyMap at ``bond`` as stored, nothing computed: the current row of each
+    contact angle and curve (current_rows).
+
+    Parameters
+    ----------
+    store : str or os.PathLike
+        A sweep store with "map" rows (fits.morphology_map, ``fiberdrop map``).
+    bond : float
+        Bond number of the map [-].
+    contact_angles : sequence of float, optional
+        The angles to show [deg] (default: every angle stored at this Bo).
+    volumes : (float, float)
+        V_R range of the regimes [-].
+
+    Raises
+    ------
+    ValueError
+        When the store is missing, or holds no map row at this Bo and these angles.
+    """
+    from .sweep import load
+
+    frame = load(store, task="map")
+    if not frame.empty:
+        frame = frame[np.isclose(frame["bond"].astype(float), float(bond), rtol=1e-9, atol=0.0)]
+        if contact_angles is not None:
+            frame = frame[frame["contact_angle"].astype(float).isin(
+                [float(t) for t in contact_angles])]
+    if frame.empty:
+        raise ValueError(f"store {store} holds no map rows at bond = {bond:g}"
+                         + ("" if contact_angles is None else
+                            f" and contact_angle in {list(contact_angles)}"))
+    frame = current_rows(frame)
+    angles = sorted(float(t) for t in frame["contact_angle"].unique())
+    return map_from_frame(frame, bond, angles, volumes)  # wall_time 0: nothing computed
 
 
 def map_from_frame(frame, bond, contact_angles, volumes, wall_time=0.0):

@@ -23,6 +23,7 @@ from . import figures
 from .compare import compare_models, compare_with_seed, estimate
 from .detachment import detachment_frame, detachment_pivot
 from .fit import SEED_EXPONENTS, SEED_PREFACTOR, fit_force_balance, fit_power_law
+from .maps import current_rows
 from .provenance import machine, package_version
 from .store import now
 from .sweep import load, load_runs
@@ -183,6 +184,8 @@ def _map_section(frame):
     maps = frame[frame["task"] == "map"] if len(frame) else frame
     if maps.empty:
         return None
+    shown = current_rows(maps)
+    superseded, maps = len(maps) - len(shown), shown
     section = Section("Morphology maps", "maps")
     data = pd.DataFrame({c: maps[c] if c in maps else None for c in
                          ("bond", "contact_angle", "curve", "value", "uncertainty", "kind",
@@ -191,7 +194,9 @@ def _map_section(frame):
         data[c] = pd.to_numeric(data[c], errors="coerce")
     data = data.sort_values(["bond", "curve", "contact_angle"]).reset_index(drop=True)
     section.blocks.append(f"{len(data)} map points on {data['curve'].nunique()} curve(s) at "
-                          f"{data['bond'].nunique()} Bond number(s).")
+                          f"{data['bond'].nunique()} Bond number(s)."
+                          + (f" {superseded} older row(s) of the same angle and curve, "
+                             "superseded by a later run, are not shown." if superseded else ""))
     section.blocks.append(Figure("maps", figures.png(figures.map_figure(data)),
                                  "Morphology-map curves: V_R against theta, per Bo"))
     shown = pd.DataFrame({

@@ -387,3 +387,76 @@ def test_a_lower_end_located_above_its_start_overrules_the_coarse_windows():
     windows, _ = maps._overrule([(2.0, 9.0), (45.0, 50.0), (30.0, 1000.0)],
                                 [(False, 5.6), (True, 31.0), (False, 44.7)])
     assert windows == [(2.0, 9.0), (45.0, 50.0), (45.0, 1000.0)]
+
+
+def _stand_in_map(monkeypatch, store, clamshell_top):
+    """A map at Bo 0.0218, 15 and 25 deg, swept with stand-in curves: the clamshell is stable
+    up to ``clamshell_top``, the equal-energy line at its window's middle."""
+    import concurrent.futures
+
+    def windows(shape, bond, theta, volumes, tolerance, max_time):
+        if shape == "barrel":
+            return [], [(10.0, 200.0)], "stand-in"
+        return ([maps.Crossing("clamshell limit", theta, clamshell_top, 1.0, "fold",
+                               "below")], [(2.0, clamshell_top)], "stand-in")
+
+    def energies(bond, theta, volumes, tolerance, max_time, within=None):
+        (lo, hi), = within
+        return [maps.Crossing("equal energy", theta, (lo * hi) ** 0.5, 1.0, "equal energy",
+                              "barrel")], []
+
+    monkeypatch.setattr(maps, "shape_windows", windows)
+    monkeypatch.setattr(maps, "equal_energy_bands", energies)
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        return maps.morphology_map(0.0218, (15.0, 25.0), store=store, executor=pool,
+                                   progress=False)
+
+
+def test_a_map_read_from_its_store_shows_the_newest_row_of_each_angle_and_curve(
+        monkeypatch, tmp_path):
+    import sqlite3
+
+    import fits
+
+    store = str(tmp_path / "map.sqlite")
+    first = _stand_in_map(monkeypatch, store, 50.0)
+    again = maps.map_from_store(store, 0.0218)
+    assert again.contact_angles == (15.0, 25.0) and again.wall_time == 0.0
+    assert again.to_frame().equals(first.to_frame())
+    # the limit rows deleted and run again with a changed clamshell window: the equal-energy
+    # points get another band (input "within"), so new rows; the old ones stay stored
+    with sqlite3.connect(store) as db:
+        db.execute("delete from points where inputs not like '%equal energy%'")
+    rerun = _stand_in_map(monkeypatch, store, 80.0)
+    assert len(fits.load(store, task="map")) == 8
+    shown = maps.map_from_store(store, 0.0218)
+    assert shown.to_frame().equals(rerun.to_frame())
+    line = shown.to_frame().query("curve == 'equal energy'")["volume"]
+    assert np.allclose(line, 800.0 ** 0.5)  # not the superseded 500 ** 0.5
+    assert maps.map_from_store(store, 0.0218, [25.0]).contact_angles == (25.0,)
+    with pytest.raises(ValueError, match="bond = 0.0044"):
+        maps.map_from_store(store, 0.0044)
+    with pytest.raises(ValueError, match="contact_angle"):
+        maps.map_from_store(store, 0.0218, [40.0])
+
+
+def test_fiberdrop_map_from_store_draws_the_stored_map_and_computes_nothing(
+        monkeypatch, tmp_path, capsys):
+    import pandas as pd
+
+    from fits.cli import main
+
+    store = str(tmp_path / "map.sqlite")
+    _stand_in_map(monkeypatch, store, 50.0)
+    monkeypatch.setattr(maps, "shape_windows", lambda *a, **k: pytest.fail("computed"))
+    out = tmp_path / "drawn"
+    assert main(["map", "--bond", "0.0218", "--from-store", "--store", store,
+                 "--out", str(out)]) == 0
+    assert (out / "map.png").stat().st_size > 0
+    drawn = pd.read_csv(out / "map.csv")
+    assert sorted(set(drawn["contact_angle"])) == [15.0, 25.0] and len(drawn) == 4
+    assert main(["map", "--bond", "0.0218", "--from-store", "--store",
+                 str(tmp_path / "none.sqlite"), "--out", str(out)]) == 2
+    assert "--store" in capsys.readouterr().err
+    assert main(["map", "--bond", "0.1", "--from-store", "--store", store,
+                 "--out", str(out)]) == 2

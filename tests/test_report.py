@@ -218,3 +218,24 @@ def test_an_empty_store_reports_that_it_is_empty(tmp_path):
     Store(path).close()
     write_report(path, str(tmp_path / "r"))
     assert "The store has no detachment points" in (tmp_path / "r" / "report.html").read_text()
+
+
+def test_the_report_shows_each_map_point_once_the_newest_row_of_a_rerun(tmp_path):
+    # an equal-energy point run twice (its band, "within", changed with the limits): both
+    # rows stay stored, the report shows the later one and says one is superseded
+    from fits.reporting import _map_section
+
+    path = str(tmp_path / "maps.sqlite")
+    with Store(path) as db:
+        for within, value in (([[5.0, 50.0]], 20.0), ([[5.0, 80.0]], 25.0)):
+            point = {"bond": 0.0218, "contact_angle": 30.0, "curve": "equal energy",
+                     "within": within}
+            row = {"status": "ok", "value": value, "uncertainty": 0.1, "reason": "stand-in",
+                   "outputs": {}, "wall_time": 1.0}
+            db.write(point_key("map", point), "map", point, row)
+    section = _map_section(load(path))
+    (table,) = [b for b in section.blocks if getattr(b, "id", None) == "map-points"]
+    text = " ".join(b for b in section.blocks if isinstance(b, str))
+    assert "1 map points" in text and "1 older row(s)" in text
+    assert len(table.frame) == 1
+    assert float(table.frame.iloc[0]["V_R [-]"]) == 25.0
