@@ -184,8 +184,8 @@ def _map_section(frame):
     maps = frame[frame["task"] == "map"] if len(frame) else frame
     if maps.empty:
         return None
-    shown = current_rows(maps)
-    superseded, maps = len(maps) - len(shown), shown
+    current = current_rows(maps)  # a point run again shows once, as its newest row
+    superseded, maps = len(maps) - len(current), current
     section = Section("Morphology maps", "maps")
     data = pd.DataFrame({c: maps[c] if c in maps else None for c in
                          ("bond", "contact_angle", "curve", "value", "uncertainty", "kind",
