@@ -18,13 +18,10 @@ import os
 import sys
 from datetime import datetime
 
-import numpy as np
-
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-import fits  # noqa: E402
 from fits.cli import _values  # noqa: E402
-from fits.maps import VOLUMES, current_rows, map_from_frame, morphology_map  # noqa: E402
+from fits.maps import VOLUMES, map_from_frame, morphology_map, stored_rows  # noqa: E402
 
 
 def _span(frame):
@@ -49,9 +46,7 @@ def main():
     if args.run:
         morphology_map(args.bond, args.contact_angle, store=args.store, workers=args.workers,
                        max_time=args.max_time, progress=False)
-    frame = fits.load(args.store, task="map")
-    frame = current_rows(frame[np.isclose(frame["bond"], args.bond)
-                               & frame["contact_angle"].isin(args.contact_angle)])
+    frame = stored_rows(args.store, args.bond, args.contact_angle)
     m = map_from_frame(frame, args.bond, args.contact_angle, VOLUMES)
     effort = m.effort_frame()
     print(f"Bo = {args.bond:g}: {len(frame)} points, {len(args.contact_angle)} angles; "

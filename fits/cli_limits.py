@@ -123,13 +123,12 @@ def _cmd_map(args):
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     store = args.store or os.path.join(args.out, f"map-bo{args.bond:g}.sqlite")
     volumes = (args.volume_min, args.volume_max)
+    if args.from_store and not os.path.exists(store):
+        raise ValueError(f"--from-store needs an existing --store, got {store}")
+    os.makedirs(args.out, exist_ok=True)
     if args.from_store:
-        if not os.path.exists(store):
-            raise ValueError(f"--from-store needs an existing --store, got {store}")
         mmap = map_from_store(store, args.bond, args.contact_angle, volumes)
-        os.makedirs(args.out, exist_ok=True)
     else:
-        os.makedirs(args.out, exist_ok=True)
         angles = MAP_ANGLES if args.contact_angle is None else args.contact_angle
         mmap = morphology_map(args.bond, angles, volumes, store=store,
                               tolerance=args.tolerance, workers=args.workers,

@@ -874,20 +874,9 @@ def current_rows(frame):
             .sort_values(["bond", "contact_angle", "curve"]).reset_index(drop=True))
 
 
-def map_from_store(store, bond, contact_angles=None, volumes=VOLUMES):
-    """The MorphologyMap at ``bond`` as stored, nothing computed: the current row of each
-    contact angle and curve (current_rows).
-
-    Parameters
-    ----------
-    store : str or os.PathLike
-        A sweep store with "map" rows (fits.morphology_map, ``fiberdrop map``).
-    bond : float
-        Bond number of the map [-].
-    contact_angles : sequence of float, optional
-        The angles to show [deg] (default: every angle stored at this Bo).
-    volumes : (float, float)
-        V_R range of the regimes [-].
+def stored_rows(store, bond, contact_angles=None):
+    """The current rows (current_rows) of the map at ``bond`` in ``store``: a fits.load
+    frame, only ``contact_angles`` [deg] when given.
 
     Raises
     ------
@@ -906,7 +895,30 @@ def map_from_store(store, bond, contact_angles=None, volumes=VOLUMES):
         raise ValueError(f"store {store} holds no map rows at bond = {bond:g}"
                          + ("" if contact_angles is None else
                             f" and contact_angle in {list(contact_angles)}"))
-    frame = current_rows(frame)
+    return current_rows(frame)
+
+
+def map_from_store(store, bond, contact_angles=None, volumes=VOLUMES):
+    """The MorphologyMap at ``bond`` as stored, nothing computed: the current row of each
+    contact angle and curve (stored_rows).
+
+    Parameters
+    ----------
+    store : str or os.PathLike
+        A sweep store with "map" rows (fits.morphology_map, ``fiberdrop map``).
+    bond : float
+        Bond number of the map [-].
+    contact_angles : sequence of float, optional
+        The angles to show [deg] (default: every angle stored at this Bo).
+    volumes : (float, float)
+        V_R range of the regimes [-].
+
+    Raises
+    ------
+    ValueError
+        As stored_rows.
+    """
+    frame = stored_rows(store, bond, contact_angles)
     angles = sorted(float(t) for t in frame["contact_angle"].unique())
     return map_from_frame(frame, bond, angles, volumes)  # wall_time 0: nothing computed
 
