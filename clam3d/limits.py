@@ -116,7 +116,7 @@ class Limit:
 
 def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_length=None,
           method="auto", to=None, step=None, max_solves=120, max_time=1800.0,
-          min_resolutions=2):
+          min_resolutions=2, start=None):
     """Where the branch of ``scene``'s shape ends as ``parameter`` moves in ``direction``.
 
     Parameters
@@ -149,6 +149,11 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_leng
         is checked (clam3d.detachment does this: graded pendant meshes at h = 0.8 and 0.4
         are not yet in the h^2 regime). A third is added anyway when two leave the
         uncertainty above the tolerance.
+    start : clam3d.Equilibrium, optional
+        A converged state of the scene with its mesh (from clam3d.meshsolve.solve_mesh), the
+        branch's first state instead of a solve of the scene: a state reached along another
+        parameter (clam3d.detachment's route from a comfortable contact angle). It needs
+        ``edge_length``, the resolution it was solved at.
 
     Returns
     -------
@@ -170,6 +175,10 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_leng
         raise ValueError(f"method must be 'auto' or 'mesh', got {method!r}")
     if min_resolutions not in (2, 3):
         raise ValueError(f"min_resolutions must be 2 or 3, got {min_resolutions!r}")
+    if start is not None and (edge_length is None or not getattr(start, "converged", False)
+                              or getattr(start, "vertices", None) is None):
+        raise ValueError("start must be a converged state with its mesh (vertices), given "
+                         "with the edge_length it was solved at")
     origin = br.value_of(scene, parameter)
     bound = BOUNDS[parameter][0 if direction < 0 else 1] if to is None else float(to)
     if (bound - origin) * direction <= 0.0:
@@ -178,7 +187,7 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_leng
     if method == "auto" and _exact_applies(scene, parameter):
         return _exact_limit(scene, parameter, direction, bound, t0)
     return _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step,
-                       max_solves, max_time, t0, min_resolutions)
+                       max_solves, max_time, t0, min_resolutions, start)
 
 
 def _exact_applies(scene, parameter):
@@ -221,21 +230,15 @@ def _rollup_angle(volume):
 
 
 def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step, max_solves,
-                max_time, t0, min_resolutions=2):
+                max_time, t0, min_resolutions=2, start=None):
     # the branch runs on the coarsest level a solve of the scene would start from; the end
     # is located there and on that mesh subdivided once. Barrels are meshed uniformly and no
     # coarser than BARREL_EDGE_LENGTH: their sideways (m = 1) mode moves the whole drop round
     # the fiber. The theta = 60 deg roll-up (214.7) came out 153 and 166 graded at h = 0.79
     # and 0.39, 153 and 196 uniform at those h, 214.2 +- 7.1 uniform at h = 0.5 and 0.25.
-    if edge_length is not None:
-        working = edge_length
-    elif scene.shape == "barrel":
-        working = min(lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY, grade=0.0).first.h,
-                      BARREL_EDGE_LENGTH)
-    else:
-        working = lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY).first
+    working = working_resolution(scene, edge_length)
     branch, solves = _follow_to_end(scene, parameter, direction, bound, working, step,
-                                    max_solves, max_time)
+                                    max_solves, max_time, start)
     if branch.end in ("reached",):
         return Limit(math.nan, 0.0, "none", parameter, direction, "mesh", True,
                      f"no end before {parameter} = {bound:g}: {branch.reason}", branch=branch,
@@ -279,6 +282,18 @@ MAX_LIMIT_LEVELS = 3
 #: level took longer against one at the level before than that (_level_cost), the measured
 #: ratio is used instead.
 LEVEL_COST = 5.0
+
+
+def working_resolution(scene, edge_length=None):
+    """The resolution a branch of ``scene`` runs on: ``edge_length`` when given, else the
+    coarsest level a solve of the scene would start from (uniform and no coarser than
+    BARREL_EDGE_LENGTH for a barrel, _mesh_limit)."""
+    if edge_length is not None:
+        return edge_length
+    if scene.shape == "barrel":
+        return min(lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY, grade=0.0).first.h,
+                   BARREL_EDGE_LENGTH)
+    return lv.plan(scene, accuracy=lv.acc.DEFAULT_ACCURACY).first
 
 
 def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solves, solves,
@@ -424,12 +439,13 @@ UNDER_PRESSURE_STATES = 4
 UNDER_PRESSURE_STEP = 0.5
 
 
-def _follow_to_end(scene, parameter, direction, bound, working, step, max_solves, max_time):
+def _follow_to_end(scene, parameter, direction, bound, working, step, max_solves, max_time,
+                   start=None):
     """(branch, solves): the branch followed to its end; where its corrector failed, the end
     is looked for under pressure control, then on finer meshes (_follow_finer, halving the
     edge length down to REFOLLOW_FINEST)."""
     t0 = time.perf_counter()
-    branch = br.follow(scene, parameter, bound, step=step, edge_length=working,
+    branch = br.follow(scene, parameter, bound, step=step, edge_length=working, start=start,
                        max_solves=max_solves, max_time=max_time)
     solves = branch.solves
     pressure = parameter == "volume" and direction > 0
