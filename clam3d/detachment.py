@@ -11,7 +11,9 @@ import math
 import time
 from dataclasses import replace
 
-from .limits import limit
+from . import branch as br
+from .limits import Limit, limit, working_resolution
+from .meshsolve import solve_mesh
 from .scene import Scene
 
 #: detachment_volume starts the pendant branch at this fraction of the force-balance scale
@@ -42,7 +44,9 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
     The pendant clamshell is followed up in volume to its fold. Where it has no start (it
     closes round the fiber: small angles at low Bo), the sagging barrel is followed instead:
     to its own fold, or to where it rolls up into a clamshell or loses stability, past which
-    the clamshell is followed on. The reason says which route.
+    the clamshell is followed on. Where that fails too below ANGLE_ROUTE_FROM, a pendant
+    clamshell is carried in contact angle from there, at a volume below the fold
+    (_angle_route). The reason says which route.
 
     Parameters
     ----------
@@ -100,6 +104,9 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
         # small angles at low Bo: the clamshell closes round the fiber; the drop is a
         # sagging barrel first, which rolls up into a clamshell or folds itself
         lim = _barrel_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes)
+        if lim.kind == "failed" and theta < ANGLE_ROUTE_FROM:
+            notes.append(lim.reason[:300])
+            lim = _angle_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes)
     prefix = f"detachment of a pendant drop, theta {theta:g} deg, Bo {bo:g}: "
     return replace(lim, reason=prefix + "; ".join(notes + [lim.reason]),
                    wall_time=time.perf_counter() - t0)
@@ -145,6 +152,86 @@ def _barrel_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes
     return limit(Scene(v, theta, bond=bo, shape="clamshell"), "volume", +1, tolerance=tolerance,
                  edge_length=edge_length, max_solves=max_solves, max_time=left(),
                  min_resolutions=RESOLUTIONS)
+
+
+#: The angle route (_angle_route) starts from a pendant clamshell at this contact angle
+#: [deg], where it exists from DETACH_START on at every Bo of the detachment table.
+ANGLE_ROUTE_FROM = 30.0
+#: ... grown to this fraction of the seed paper's correlation at the drop's own angle
+#: (seed_estimate), then carried to that angle at that volume: below the fold at both angles
+#: (the correlation lies 3 to 12 % below our folds at 10 to 40 deg), and heavy enough that
+#: the pendant clamshell exists at the small angle. Measured: theta 5 deg, Bo 0.01, the
+#: pendant clamshell carried from 20 deg at V_R 600 closed round the fiber between 9 and 6
+#: deg; at V_R 1200 (0.83 of the correlation) it reached 5 deg in 8 steps.
+ANGLE_ROUTE_VOLUME = 0.8
+
+
+def seed_estimate(contact_angle, bond):
+    """The seed paper's correlation V_R,critical = 7.98 (cos theta)^0.442 Bo^-1.129 (its
+    Eq. 8): a place to start from, never an answer (theta < 90 deg)."""
+    return 7.98 * math.cos(math.radians(contact_angle)) ** 0.442 * bond ** -1.129
+
+
+def _angle_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes):
+    """The pendant clamshell reached from ANGLE_ROUTE_FROM: started there at
+    ANGLE_ROUTE_VOLUME x seed_estimate(theta) (or grown there in volume from a smaller
+    drop when that start fails, _grown), carried in contact angle to theta at that volume,
+    and followed on in volume to its fold (clam3d.limits.limit from that state). For small
+    angles, where neither a pendant clamshell nor the sagging barrel starts or gets far at
+    the drop's own angle."""
+    target = ANGLE_ROUTE_VOLUME * seed_estimate(theta, bo)
+    route = f"angle route (from {ANGLE_ROUTE_FROM:g} deg at V_R {target:.6g})"
+    at = Scene(target, ANGLE_ROUTE_FROM, bond=bo, shape="clamshell")
+    carried = br.follow(at, "contact_angle", theta, edge_length=edge_length, max_time=left(),
+                        max_solves=max_solves)
+    if not carried.states:    # no start at the target itself: grow one from a smaller drop
+        start, why = _grown(at, v0, edge_length, max_solves, left)
+        if start is None:
+            return _route_failed(f"{route}: no pendant clamshell at {ANGLE_ROUTE_FROM:g} deg "
+                                 f"and V_R {target:.6g} ({why})")
+        carried = br.follow(at, "contact_angle", theta, start=start[0], edge_length=start[1],
+                            max_time=left(), max_solves=max_solves)
+    if carried.end != "reached":
+        return _route_failed(f"{route}: carried in contact angle, the pendant clamshell did "
+                             f"not reach {theta:g} deg ({carried.reason[:200]})")
+    here = Scene(target, theta, bond=bo, shape="clamshell")
+    start = _restart(here, carried)
+    if start is None:
+        return _route_failed(f"{route}: its state at {theta:g} deg did not converge again")
+    notes.append(f"{route}: reached {theta:g} deg")
+    return limit(here, "volume", +1, tolerance=tolerance, edge_length=carried.sizing,
+                 start=start, max_solves=max_solves, max_time=left(),
+                 min_resolutions=RESOLUTIONS)
+
+
+def _grown(at, v0, edge_length, max_solves, left):
+    """((state, sizing), "") at ``at``'s volume, grown in volume from the first of
+    _start_volumes(v0) whose pendant clamshell starts, or (None, why)."""
+    why = "no start below it"
+    for v in _start_volumes(min(v0, at.volume)):
+        small = at.with_volume(v)
+        grown = br.follow(small, "volume", at.volume, max_time=left(), max_solves=max_solves,
+                          edge_length=working_resolution(small, edge_length))
+        if grown.end == "reached":
+            start = _restart(at, grown)
+            return ((start, grown.sizing), "") if start is not None else (None, (
+                "its grown state did not converge again"))
+        why = f"from V_R {v:.4g}: {grown.reason[:160]}"
+        if grown.states:
+            break    # it started but ended short of the target: smaller starts end there too
+    return None, why
+
+
+def _restart(scene, branch):
+    """The branch's last state solved again on its last mesh, with its vertices (a start for
+    the next branch), or None when it does not converge."""
+    eq = solve_mesh(scene, edge_length=branch.sizing, initial=branch.last_mesh,
+                    tol=br.STATE_TOL, upkeep=0)
+    return eq if eq.converged and eq.morphology == scene.shape else None
+
+
+def _route_failed(reason):
+    return Limit(math.nan, math.nan, "failed", "volume", 1, "mesh", False, reason)
 
 
 def detachment_volume_si(fiber_radius, contact_angle, surface_tension=0.072, density=998.0,

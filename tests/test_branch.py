@@ -224,6 +224,84 @@ def test_a_sagging_barrel_that_loses_stability_is_followed_on_as_a_clamshell(mon
     assert "lost stability at V_R = 3748" in lim.reason and "clamshell, followed on" in lim.reason
 
 
+def test_where_neither_shape_starts_the_pendant_drop_is_carried_from_a_wider_angle(monkeypatch):
+    # theta 5 deg, Bo 0.01 (measured): no pendant clamshell start converged (V_R 377, 126)
+    # and the sagging barrel's branch failed at 549; carried from 20 deg at V_R 1200 the
+    # pendant clamshell reached 5 deg in 8 steps
+    import clam3d.detachment as det
+    from clam3d.limits import Limit
+    calls, followed = [], []
+
+    def stand_in(scene, parameter, direction, **options):
+        calls.append((scene.shape, scene.contact_angle, scene.volume, options.get("start")))
+        if options.get("start") is not None:
+            return Limit(1600.0, 15.0, "fold", "volume", 1, "mesh", True, "the fold")
+        return Limit(math.nan, math.nan, "failed", "volume", 1, "mesh", False, "stalled")
+
+    def follow(scene, parameter, to, start=None, **options):
+        followed.append((parameter, scene.contact_angle, scene.volume, to, start))
+        starts = start is not None or parameter == "volume" or not grow
+        return SimpleNamespace(end="reached" if starts else "failed",
+                               states=("a state",) if starts else (), reason="stalled",
+                               sizing=0.4, last_mesh=None)
+
+    monkeypatch.setattr(det, "limit", stand_in)
+    monkeypatch.setattr(det, "_start_volumes", lambda v0: [v0])
+    monkeypatch.setattr(det.br, "follow", follow)
+    monkeypatch.setattr(det, "_restart", lambda scene, branch: SimpleNamespace(scene=scene))
+    target = det.ANGLE_ROUTE_VOLUME * det.seed_estimate(5.0, 0.01)
+    for grow in (False, True):
+        followed.clear()
+        calls.clear()
+        lim = det.detachment_volume(5.0, 0.01)
+        assert (lim.kind, lim.value) == ("fold", 1600.0), lim.reason
+        # started at 30 deg at the target (or grown there from the start volume when that
+        # start fails), then carried to 5 deg at that volume
+        steps = [f[:4] for f in followed]
+        assert steps[0] == ("contact_angle", 30.0, target, 5.0)
+        if grow:
+            assert steps[1:] == [("volume", 30.0, pytest.approx(377.0, rel=1e-3), target),
+                                 ("contact_angle", 30.0, target, 5.0)]
+            assert followed[-1][4] is not None
+        else:
+            assert len(steps) == 1
+        assert [c[:2] for c in calls] == [("clamshell", 5.0), ("barrel", 5.0),
+                                          ("clamshell", 5.0)]
+        assert calls[-1][2] == target and calls[-1][3].scene.contact_angle == 5.0
+        assert "angle route (from 30 deg" in lim.reason and "reached 5 deg" in lim.reason
+
+    # carried in angle, the clamshell closes round the fiber: stated, not a made-up fold
+    def closes(scene, parameter, to, **options):
+        return SimpleNamespace(end="topological change", states=("a state",),
+                               reason="contact line closed round the fiber", sizing=0.4,
+                               last_mesh=None)
+
+    monkeypatch.setattr(det.br, "follow", closes)
+    lim = det.detachment_volume(5.0, 0.01)
+    assert lim.kind == "failed" and math.isnan(lim.value)
+    assert "did not reach 5 deg (contact line closed round the fiber" in lim.reason
+    # not at angles from ANGLE_ROUTE_FROM up: the barrel route's failure is the answer
+    calls.clear()
+    lim = det.detachment_volume(40.0, 0.01)
+    assert lim.kind == "failed" and "angle route" not in lim.reason
+    assert all(c[3] is None for c in calls)
+
+
+def test_limit_from_a_given_start_needs_its_mesh_and_resolution():
+    scene = clam3d.Scene(60.0, 30.0, bond=0.1, shape="clamshell")
+    with pytest.raises(ValueError, match="start must be a converged state"):
+        limit(scene, "volume", 1, start=SimpleNamespace(vertices=np.zeros((3, 3))))
+    with pytest.raises(ValueError, match="start must be a converged state"):
+        limit(scene, "volume", 1, start=SimpleNamespace(vertices=None), edge_length=0.4)
+
+
+def test_seed_estimate_is_the_seed_correlation():
+    import clam3d.detachment as det
+    # the seed's Eq. 8 and its point 3425 at Bo 0.0044, 30 deg (rounded coefficients)
+    assert det.seed_estimate(30.0, 0.0044) == pytest.approx(3425.0, rel=2e-3)
+    assert det.seed_estimate(0.0, 0.01) == pytest.approx(7.98 * 0.01 ** -1.129)
+
+
 def test_a_drop_that_falls_off_small_is_started_small(monkeypatch):
     # theta 150 deg, Bo 0.1 (measured): the fold is at V_R 2.64 +- 0.08; the default start
     # (0.3 x 4 pi / Bo = 37.7) and a third of it lie past it, with no pendant state
