@@ -206,9 +206,9 @@ def _angle_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes)
 
 def _grown(at, v0, edge_length, max_solves, left):
     """((state, sizing), "") at ``at``'s volume, grown in volume from the first of
-    _start_volumes(v0) whose pendant clamshell starts, or (None, why)."""
+    _start_volumes(v0) below it whose pendant clamshell starts, or (None, why)."""
     why = "no start below it"
-    for v in _start_volumes(min(v0, at.volume)):
+    for v in (v for v in _start_volumes(v0) if v < at.volume):
         small = at.with_volume(v)
         grown = br.follow(small, "volume", at.volume, max_time=left(), max_solves=max_solves,
                           edge_length=working_resolution(small, edge_length))

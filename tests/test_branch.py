@@ -287,6 +287,22 @@ def test_where_neither_shape_starts_the_pendant_drop_is_carried_from_a_wider_ang
     assert all(c[3] is None for c in calls)
 
 
+def test_the_angle_route_grows_its_start_only_from_smaller_drops(monkeypatch):
+    # a start volume at or above the target would be a branch of zero length (follow refuses)
+    import clam3d.detachment as det
+    grown_from = []
+
+    def follow(scene, parameter, to, **options):
+        grown_from.append((scene.volume, to))
+        return SimpleNamespace(end="failed", states=(), reason="stalled")
+
+    monkeypatch.setattr(det.br, "follow", follow)
+    at = clam3d.Scene(100.0, 30.0, bond=50.0, shape="clamshell")
+    start, why = det._grown(at, 300.0, None, 10, lambda: 60.0)
+    assert start is None and "stalled" in why
+    assert grown_from and all(v < 100.0 and to == 100.0 for v, to in grown_from)
+
+
 def test_limit_from_a_given_start_needs_its_mesh_and_resolution():
     scene = clam3d.Scene(60.0, 30.0, bond=0.1, shape="clamshell")
     with pytest.raises(ValueError, match="start must be a converged state"):
