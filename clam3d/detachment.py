@@ -157,10 +157,11 @@ def _barrel_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes
 #: The angle route (_angle_route) starts from a pendant clamshell at this contact angle
 #: [deg], where it exists from DETACH_START on at every Bo of the detachment table.
 ANGLE_ROUTE_FROM = 30.0
-#: ... grown to this fraction of the seed paper's correlation at the drop's own angle
-#: (seed_estimate), then carried to that angle at that volume: below the fold at both angles
-#: (the correlation lies 3 to 12 % below our folds at 10 to 40 deg), and heavy enough that
-#: the pendant clamshell exists at the small angle. Measured: theta 5 deg, Bo 0.01, the
+#: ... started (or grown) there at this fraction of the seed paper's correlation at the
+#: drop's own angle (seed_estimate), then carried to that angle at that volume: below the
+#: fold at both angles (our located folds are 0.95 to 1.31 times the correlation, the
+#: detachment table), and heavy enough that the pendant clamshell exists at the small
+#: angle. Measured: theta 5 deg, Bo 0.01, the
 #: pendant clamshell carried from 20 deg at V_R 600 closed round the fiber between 9 and 6
 #: deg; at V_R 1200 (0.83 of the correlation) it reached 5 deg in 8 steps.
 ANGLE_ROUTE_VOLUME = 0.8
