@@ -13,7 +13,6 @@ from dataclasses import replace
 
 from . import branch as br
 from .limits import Limit, limit, working_resolution
-from .meshsolve import solve_mesh
 from .scene import Scene
 
 #: detachment_volume starts the pendant branch at this fraction of the force-balance scale
@@ -190,23 +189,21 @@ def _angle_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes)
         if start is None:
             return _route_failed(f"{route}: no pendant clamshell at {ANGLE_ROUTE_FROM:g} deg "
                                  f"and V_R {target:.6g} ({why})")
-        carried = br.follow(at, "contact_angle", theta, start=start[0], edge_length=start[1],
-                            max_time=left(), max_solves=max_solves)
+        carried = br.follow(at, "contact_angle", theta, start=start, max_time=left(),
+                            max_solves=max_solves)
     if carried.end != "reached":
         return _route_failed(f"{route}: carried in contact angle, the pendant clamshell did "
                              f"not reach {theta:g} deg ({carried.reason[:200]})")
-    here = Scene(target, theta, bond=bo, shape="clamshell")
-    start = _restart(here, carried)
-    if start is None:
-        return _route_failed(f"{route}: its state at {theta:g} deg did not converge again")
     notes.append(f"{route}: reached {theta:g} deg")
-    return limit(here, "volume", +1, tolerance=tolerance, edge_length=carried.sizing,
-                 start=start, max_solves=max_solves, max_time=left(),
+    # the branch's last state with its mesh (Branch.tail keeps them) starts the next one
+    return limit(Scene(target, theta, bond=bo, shape="clamshell"), "volume", +1,
+                 tolerance=tolerance, edge_length=carried.sizing,
+                 start=carried.tail[-1][1], max_solves=max_solves, max_time=left(),
                  min_resolutions=RESOLUTIONS)
 
 
 def _grown(at, v0, edge_length, max_solves, left):
-    """((state, sizing), "") at ``at``'s volume, grown in volume from the first of
+    """(state, "") at ``at``'s volume with its mesh, grown in volume from the first of
     _start_volumes(v0) below it whose pendant clamshell starts, or (None, why)."""
     why = "no start below it"
     for v in (v for v in _start_volumes(v0) if v < at.volume):
@@ -214,21 +211,11 @@ def _grown(at, v0, edge_length, max_solves, left):
         grown = br.follow(small, "volume", at.volume, max_time=left(), max_solves=max_solves,
                           edge_length=working_resolution(small, edge_length))
         if grown.end == "reached":
-            start = _restart(at, grown)
-            return ((start, grown.sizing), "") if start is not None else (None, (
-                "its grown state did not converge again"))
+            return grown.tail[-1][1], ""
         why = f"from V_R {v:.4g}: {grown.reason[:160]}"
         if grown.states:
             break    # it started but ended short of the target: smaller starts end there too
     return None, why
-
-
-def _restart(scene, branch):
-    """The branch's last state solved again on its last mesh, with its vertices (a start for
-    the next branch), or None when it does not converge."""
-    eq = solve_mesh(scene, edge_length=branch.sizing, initial=branch.last_mesh,
-                    tol=br.STATE_TOL, upkeep=0)
-    return eq if eq.converged and eq.morphology == scene.shape else None
 
 
 def _route_failed(reason):

@@ -241,14 +241,15 @@ def test_where_neither_shape_starts_the_pendant_drop_is_carried_from_a_wider_ang
     def follow(scene, parameter, to, start=None, **options):
         followed.append((parameter, scene.contact_angle, scene.volume, to, start))
         starts = start is not None or parameter == "volume" or not grow
+        last = SimpleNamespace(scene=SimpleNamespace(contact_angle=to if parameter ==
+                                                     "contact_angle" else 30.0))
         return SimpleNamespace(end="reached" if starts else "failed",
                                states=("a state",) if starts else (), reason="stalled",
-                               sizing=0.4, last_mesh=None)
+                               sizing=0.4, last_mesh=None, tail=((to, last, None),))
 
     monkeypatch.setattr(det, "limit", stand_in)
     monkeypatch.setattr(det, "_start_volumes", lambda v0: [v0])
     monkeypatch.setattr(det.br, "follow", follow)
-    monkeypatch.setattr(det, "_restart", lambda scene, branch: SimpleNamespace(scene=scene))
     target = det.ANGLE_ROUTE_VOLUME * det.seed_estimate(5.0, 0.01)
     for grow in (False, True):
         followed.clear()
