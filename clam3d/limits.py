@@ -150,10 +150,11 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_leng
         are not yet in the h^2 regime). A third is added anyway when two leave the
         uncertainty above the tolerance.
     start : clam3d.Equilibrium, optional
-        A converged state of the scene with its mesh (from clam3d.meshsolve.solve_mesh), the
-        branch's first state instead of a solve of the scene: a state reached along another
-        parameter (clam3d.detachment's route from a comfortable contact angle). It needs
-        ``edge_length``, the resolution it was solved at.
+        A converged state of the scene with its mesh (a clam3d.meshsolve.solve_mesh result,
+        or the last state of a Branch.tail), the branch's first state instead of a solve of
+        the scene: a state reached along another parameter (clam3d.detachment's route from
+        a comfortable contact angle). It needs ``edge_length``, the resolution it was
+        solved at.
 
     Returns
     -------
