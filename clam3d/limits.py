@@ -9,7 +9,7 @@ end and locates the end (DESIGN.md section 4):
   refined by the square-root law (the lowest eigenvalue squared is linear in the distance to
   the fold, fitted on the last states) and confirmed by continuing round the fold under
   pressure control, where the states carry one more negative eigenvalue
-  (clam3d.branch.pressure_states);
+  (clam3d.branch.pressure_states; on the coarsest located level that shows it);
 - a topological change by bisection between the last state before and the first after.
 
 The end is then located again on the branch's meshes subdivided once (h / 2): the two
@@ -255,8 +255,8 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
     fine = located[-1]
     evidence = dict(fine["evidence"])
     if kind == "fold":
-        evidence["pressure_states"], evidence["fold_confirmed"] = _fold_evidence(
-            fine, _pressure_step(branch, fine["branch"]))
+        (evidence["pressure_states"], evidence["fold_confirmed"],
+         evidence["fold_confirmed_at"]) = _fold_evidence(located, branch)
     value, uncertainty, how = _estimate(located)
     converged = math.isfinite(uncertainty) and all(loc["converged"] for loc in located)
     resolutions = tuple({"edge_length": loc["edge_length"], "value": loc["value"],
@@ -266,7 +266,8 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
     reason = (f"{kind} at {parameter} = {value:.6g} +- {uncertainty:.2g} ({how}; {at})"
               f"{short}; {branch.reason}")
     if kind == "fold":
-        reason += ("; round the fold under pressure control the volume falls again and the "
+        reason += (f"; round the fold under pressure control (h = "
+                   f"{evidence['fold_confirmed_at']:.3g}) the volume falls again and the "
                    "states carry one more negative eigenvalue" if evidence["fold_confirmed"] else
                    "; NOT confirmed under pressure control")
     return Limit(value, uncertainty, kind, parameter, direction, "mesh", converged, reason,
@@ -409,16 +410,35 @@ def _richardson(coarse, fine):
 PRESSURE_RETRY = 0.25
 
 
-def _fold_evidence(fine, step):
-    """(states, confirmed): states round a fold under pressure control from the finest
+def _fold_evidence(located, branch):
+    """(states, confirmed, edge_length): states round a fold under pressure control, and
+    whether they confirm it (_fold_confirmed), tried on the located levels coarsest first
+    (_pressure_round) until one does; the edge length of the level that did (of the finest
+    tried when none did). The confirmation says what the end is (a turning point, not a
+    corrector that gave up), which any level that folds shows; the value and its uncertainty
+    come from the levels. Coarsest first because it is cheapest: at theta 30 deg, Bo 0.0044
+    the pressure states at the finest level (h = 0.2) had taken 87 s of the fold's 226 s."""
+    past, edge_length = [], math.nan
+    for loc in located:
+        if loc.get("branch") is None or not math.isfinite(loc["value"]):
+            continue
+        past, ok = _pressure_round(loc, _pressure_step(branch, loc["branch"]))
+        edge_length = loc["edge_length"]
+        if ok:
+            return past, True, edge_length
+    return past, False, edge_length
+
+
+def _pressure_round(level, step):
+    """(states, confirmed): states round a fold under pressure control from one located
     level's branch at ``step``, and once more at PRESSURE_RETRY x step when those do not
-    confirm the fold; whether they confirm it (_fold_confirmed)."""
-    past = br.pressure_states(fine["branch"], FOLD_EVIDENCE_STATES, step=step)
-    ok = _fold_confirmed(past, fine["last"])
+    confirm the fold (_fold_confirmed)."""
+    past = br.pressure_states(level["branch"], FOLD_EVIDENCE_STATES, step=step)
+    ok = _fold_confirmed(past, level["last"])
     if step and not ok:
-        past = br.pressure_states(fine["branch"], FOLD_EVIDENCE_STATES,
+        past = br.pressure_states(level["branch"], FOLD_EVIDENCE_STATES,
                                   step=PRESSURE_RETRY * step)
-        ok = _fold_confirmed(past, fine["last"])
+        ok = _fold_confirmed(past, level["last"])
     return past, ok
 
 

@@ -536,13 +536,49 @@ def test_a_fold_not_confirmed_at_the_first_pressure_step_is_tried_at_a_smaller_o
 
     monkeypatch.setattr(lim_mod.br, "pressure_states", fake_states)
     fine = {"branch": object(), "last": type("Eq", (), {"volume": 100.0})()}
-    past, confirmed = lim_mod._fold_evidence(fine, -2.6e-4)
+    past, confirmed = lim_mod._pressure_round(fine, -2.6e-4)
     assert steps == [-2.6e-4, pytest.approx(-6.5e-5)]
     assert lim_mod._fold_confirmed(past, fine["last"]) and confirmed
     # confirmed at once: no second try
     steps.clear()
-    lim_mod._fold_evidence(fine, -5e-5)
+    lim_mod._pressure_round(fine, -5e-5)
     assert steps == [-5e-5]
+
+
+def test_a_fold_is_confirmed_on_the_coarsest_level_that_shows_it(monkeypatch):
+    # the pressure states are tried level by level, coarsest first, and stop at the first
+    # level whose states land on the unstable side; a level that was not located is skipped
+    import clam3d.limits as lim_mod
+    tried = []
+
+    def level(h, value=100.0):
+        states = (type("Eq", (), {"pressure": 0.10})(), type("Eq", (), {"pressure": 0.09})())
+        return {"edge_length": h, "value": value,
+                "last": type("Eq", (), {"volume": 100.0})(),
+                "branch": type("Branch", (), {"states": states, "h": h})()}
+
+    def fake_states(branch, count, step=None):
+        tried.append(branch.h)
+        ok = {0.8: False, 0.4: True, 0.2: True}[branch.h]
+        return [{"pressure": 0.1, "volume": 99.0 - k, "converged": ok, "lowest": -1e-3}
+                for k in range(count)]
+
+    monkeypatch.setattr(lim_mod.br, "pressure_states", fake_states)
+    coarse = type("Branch", (), {"states": ()})()
+    located = [level(0.8), level(0.4), level(0.2)]
+    past, confirmed, h = lim_mod._fold_evidence(located, coarse)
+    assert confirmed and h == 0.4 and len(past) == lim_mod.FOLD_EVIDENCE_STATES
+    assert tried == [0.8, 0.8, 0.4]          # h = 0.8 at both steps, then 0.4; never 0.2
+    tried.clear()
+    located[0]["value"] = math.nan          # not located: skipped
+    located[1] = level(0.4, value=math.nan)
+    assert lim_mod._fold_evidence(located, coarse)[1:] == (True, 0.2)
+    assert tried == [0.2]
+    tried.clear()
+    # no level confirms: not confirmed, with the finest level tried
+    monkeypatch.setattr(lim_mod.br, "pressure_states", lambda b, n, step=None: [])
+    assert lim_mod._fold_evidence([level(0.8), level(0.4)], coarse)[1:] == (
+        False, 0.4)
 
 
 def test_a_sagged_start_the_direct_solve_misses_is_reached_by_continuation_in_bo():
