@@ -79,7 +79,9 @@ class Limit:
         Per resolution: edge_length [r], value, bracket, solves.
     evidence : dict
         What shows the kind: the eigenvalues across a crossing, the square-root fit and the
-        pressure-controlled states past a fold, the events of a topological change.
+        pressure-controlled states past a fold ("pressure_states", "fold_confirmed", and
+        "fold_confirmed_at": the edge length of the level they came from), the events of a
+        topological change.
     solves : int
         Solves in all (branch and locators).
     wall_time : float [s]
