@@ -235,8 +235,9 @@ def test_where_neither_shape_starts_the_pendant_drop_is_carried_from_a_wider_ang
     def stand_in(scene, parameter, direction, **options):
         calls.append((scene.shape, scene.contact_angle, scene.volume, options.get("start")))
         if options.get("start") is not None:
-            return Limit(1600.0, 15.0, "fold", "volume", 1, "mesh", True, "the fold")
-        return Limit(math.nan, math.nan, "failed", "volume", 1, "mesh", False, "stalled")
+            return Limit(1600.0, 15.0, "fold", "volume", 1, "mesh", True, "the fold", solves=7)
+        return Limit(math.nan, math.nan, "failed", "volume", 1, "mesh", False, "stalled",
+                     solves=3)
 
     def follow(scene, parameter, to, start=None, **options):
         followed.append((parameter, scene.contact_angle, scene.volume, to, start))
@@ -245,7 +246,7 @@ def test_where_neither_shape_starts_the_pendant_drop_is_carried_from_a_wider_ang
                                                      "contact_angle" else 30.0))
         return SimpleNamespace(end="reached" if starts else "failed",
                                states=("a state",) if starts else (), reason="stalled",
-                               sizing=0.4, last_mesh=None, tail=((to, last, None),))
+                               sizing=0.4, last_mesh=None, tail=((to, last, None),), solves=2)
 
     monkeypatch.setattr(det, "limit", stand_in)
     monkeypatch.setattr(det, "_start_volumes", lambda v0: [v0])
@@ -270,17 +271,20 @@ def test_where_neither_shape_starts_the_pendant_drop_is_carried_from_a_wider_ang
                                           ("clamshell", 5.0)]
         assert calls[-1][2] == target and calls[-1][3].scene.contact_angle == 5.0
         assert "angle route (from 30 deg" in lim.reason and "reached 5 deg" in lim.reason
+        # the point's solves are every route's: three limits (3 + 3 + 7) and the branches
+        assert lim.solves == 13 + 2 * len(followed)
 
     # carried in angle, the clamshell closes round the fiber: stated, not a made-up fold
     def closes(scene, parameter, to, **options):
         return SimpleNamespace(end="topological change", states=("a state",),
                                reason="contact line closed round the fiber", sizing=0.4,
-                               last_mesh=None)
+                               last_mesh=None, solves=4)
 
     monkeypatch.setattr(det.br, "follow", closes)
     lim = det.detachment_volume(5.0, 0.01)
     assert lim.kind == "failed" and math.isnan(lim.value)
     assert "did not reach 5 deg (contact line closed round the fiber" in lim.reason
+    assert lim.solves == 3 + 3 + 4     # a failed route still counts what it spent
     # not at angles from ANGLE_ROUTE_FROM up: the barrel route's failure is the answer
     calls.clear()
     lim = det.detachment_volume(40.0, 0.01)
@@ -295,12 +299,14 @@ def test_the_angle_route_grows_its_start_only_from_smaller_drops(monkeypatch):
 
     def follow(scene, parameter, to, **options):
         grown_from.append((scene.volume, to))
-        return SimpleNamespace(end="failed", states=(), reason="stalled")
+        return SimpleNamespace(end="failed", states=(), reason="stalled", solves=1)
 
     monkeypatch.setattr(det.br, "follow", follow)
     at = clam3d.Scene(100.0, 30.0, bond=50.0, shape="clamshell")
-    start, why = det._grown(at, 300.0, None, 10, lambda: 60.0)
+    spent = []
+    start, why = det._grown(at, 300.0, None, 10, lambda: 60.0, spent)
     assert start is None and "stalled" in why
+    assert spent == [1] * len(grown_from)
     assert grown_from and all(v < 100.0 and to == 100.0 for v, to in grown_from)
 
 
