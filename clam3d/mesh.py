@@ -8,6 +8,7 @@ the liquid-vapour surface; faces are oriented with their normal out of the liqui
 
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -49,10 +50,16 @@ class Mesh:
         return Mesh(np.ascontiguousarray(vertices, dtype=np.float64), self.faces,
                     self.contact_edges, self.on_fiber)
 
-    @property
+    @cached_property
     def phi(self):
-        """Angle atan2(z, y) of every vertex (n,) [rad]."""
-        return np.arctan2(self.vertices[:, 2], self.vertices[:, 1])
+        """Angle atan2(z, y) of every vertex (n,) [rad], read-only.
+
+        Computed once per mesh (the vertices of a Mesh are not changed in place: new
+        positions make a new Mesh, ``with_vertices``); a Newton round asks for it dozens of
+        times."""
+        phi = np.arctan2(self.vertices[:, 2], self.vertices[:, 1])
+        phi.flags.writeable = False
+        return phi
 
     def edges(self):
         """Unique undirected edges (e, 2) int64, smaller index first."""
@@ -386,22 +393,59 @@ def smooth(mesh, factor=SMOOTH_FACTOR, sweeps=SMOOTH_SWEEPS):
     return mesh.with_vertices(v)
 
 
-def _edge_faces(faces):
-    """Map directed edge (i, j) -> (face index, third vertex)."""
-    a, b, c = np.asarray(faces).T.tolist()
-    f = range(len(a))
-    out = dict(zip(zip(a, b), zip(f, c)))
-    out.update(zip(zip(b, c), zip(f, a)))
-    out.update(zip(zip(c, a), zip(f, b)))
-    if len(out) == 3 * len(a):
-        return out
-    # a directed edge twice (a face turned over): the later face wins, face by face
-    out = {}
-    for f, (a, b, c) in enumerate(faces.tolist()):
-        out[(a, b)] = (f, c)
-        out[(b, c)] = (f, a)
-        out[(c, a)] = (f, b)
-    return out
+class EdgeFaces:
+    """Directed edge (i, j) -> (face index, third vertex), looked up by sorted int64 keys.
+
+    The same map a face-by-face loop over ``faces`` builds in a dictionary (edges (a, b),
+    (b, c), (c, a) of each face; a directed edge twice, as when a face is turned over: the
+    later face wins), without building one: the upkeep asks only for the few edges it
+    changes, and a dictionary of every edge had cost a fifth of the upkeep.
+    """
+
+    def __init__(self, faces):
+        faces = np.asarray(faces, dtype=np.int64)
+        m = len(faces)
+        # row 3 f + s is face f's edge s, so a stable sort keeps a repeated key in face order
+        tail = faces.ravel()
+        head = faces[:, [1, 2, 0]].ravel()
+        third = faces[:, [2, 0, 1]].ravel()
+        self._n = int(faces.max()) + 1 if m else 1
+        key = tail * self._n + head
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+        last = np.ones(len(key), dtype=bool)
+        last[:-1] = key[1:] != key[:-1]      # the latest face of each repeated key
+        self._key = key[last]
+        self._face = (order[last] // 3).astype(np.int64)
+        self._third = third[order[last]]
+
+    def lookup(self, i, j):
+        """For directed edges i -> j (arrays): (found, face, third); face and third are -1
+        where the edge is not a face's."""
+        i, j = np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64)
+        valid = (i >= 0) & (i < self._n) & (j >= 0) & (j < self._n)
+        want = np.where(valid, i * self._n + j, -1)
+        pos = np.minimum(np.searchsorted(self._key, want), max(len(self._key) - 1, 0))
+        found = valid & (len(self._key) > 0)
+        if len(self._key):
+            found &= self._key[pos] == want
+        face = np.where(found, self._face[pos] if len(self._key) else -1, -1)
+        third = np.where(found, self._third[pos] if len(self._key) else -1, -1)
+        return found, face, third
+
+    def __contains__(self, edge):
+        return bool(self.lookup([edge[0]], [edge[1]])[0][0])
+
+    def __getitem__(self, edge):
+        found, face, third = self.lookup([edge[0]], [edge[1]])
+        if not found[0]:
+            raise KeyError(edge)
+        return int(face[0]), int(third[0])
+
+    def to_dict(self):
+        """The whole map as a dictionary {(i, j): (face, third)}."""
+        tail, head = (self._key // self._n).tolist(), (self._key % self._n).tolist()
+        return dict(zip(zip(tail, head), zip(self._face.tolist(), self._third.tolist())))
 
 
 def _interior_pairs(faces):
@@ -481,22 +525,23 @@ def split_long_edges(mesh, edge_length, above=SPLIT_ABOVE):
     midpoint is taken in (x, phi) so that the new vertex lies on the fiber.
     """
     v = mesh.vertices
-    faces = mesh.faces.tolist()
-    emap = _edge_faces(mesh.faces)
     e = mesh.edges()
     length = np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
     excess = length / as_sizing(edge_length)(0.5 * (v[e[:, 0]] + v[e[:, 1]]))
     order = np.argsort(-excess)
+    order = order[:np.count_nonzero(excess > above)]     # the long edges, longest first
+    if len(order) == 0:
+        return mesh
+    a, b = e[order, 0], e[order, 1]
+    emap = EdgeFaces(mesh.faces)
+    columns = emap.lookup(a, b) + emap.lookup(b, a)
     new_v = []    # vertices added, numbered from len(v)
+    new_faces = []
     touched = set()
-    removed = set()
-    for k in order:
-        if excess[k] <= above:
-            break
-        a, b = (int(q) for q in e[k])
-        sides = [s for s in ((a, b), (b, a)) if s in emap]
-        fs = [emap[s][0] for s in sides]
-        if any(f in touched for f in fs):
+    for a, b, h1, f1, t1, h2, f2, t2 in zip(a.tolist(), b.tolist(),
+                                            *(c.tolist() for c in columns)):
+        sides = [s for s, h in (((a, b, f1, t1), h1), ((b, a, f2, t2), h2)) if h]
+        if any(s[2] in touched for s in sides):
             continue
         w = len(v) + len(new_v)
         if len(sides) == 1:
@@ -506,17 +551,22 @@ def split_long_edges(mesh, edge_length, above=SPLIT_ABOVE):
             new_v.append(_on_cylinder([0.5 * (pa[0] + pb[0])], [phi_m])[0])
         else:
             new_v.append(0.5 * (v[a] + v[b]))
-        for (i, j), f in zip(sides, fs):
-            third = emap[(i, j)][1]
-            removed.add(f)
+        for i, j, f, third in sides:
             touched.add(f)
-            faces.append([i, w, third])
-            faces.append([w, j, third])
-    if not removed:
-        return mesh
-    faces = [fc for f, fc in enumerate(faces) if f not in removed]
-    return Mesh.from_faces(np.concatenate([v, np.array(new_v)]),
-                           np.array(faces, dtype=np.int64))
+            new_faces.append([i, w, third])
+            new_faces.append([w, j, third])
+    keep = np.ones(len(mesh.faces), dtype=bool)
+    keep[list(touched)] = False
+    faces = np.concatenate([mesh.faces[keep], np.array(new_faces, dtype=np.int64)])
+    return Mesh.from_faces(np.concatenate([v, np.array(new_v)]), faces)
+
+
+def _adjacency(rows, values, n):
+    """CSR of values grouped by rows (both (k,)): values of row q are out[ptr[q]:ptr[q + 1]],
+    in their order of appearance."""
+    order = np.argsort(rows, kind="stable")
+    ptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+    return ptr, values[order]
 
 
 def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
@@ -525,6 +575,8 @@ def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
     ``edge_length`` is a float or a Sizing (target at the edge's midpoint). An edge is collapsed only if the link condition holds (the two ends share exactly the
     neighbours of the faces on the edge), it is not an interior edge joining two contact
     vertices, and no face turns over. A contact vertex keeps the merged vertex on the fiber.
+    Neighbourhoods are those of the mesh passed in: a collapse locks the neighbours of both
+    ends, so no later collapse of the pass sees a face it changed.
     """
     v = mesh.vertices.copy()
     faces = mesh.faces.copy()
@@ -535,27 +587,33 @@ def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
     short = np.flatnonzero(length < below)
     if len(short) == 0:
         return mesh
-    emap = _edge_faces(faces)
-    neighbours = [set() for _ in range(len(v))]
-    for a, b in e.tolist():
-        neighbours[a].add(b)
-        neighbours[b].add(a)
-    vertex_faces = [[] for _ in range(len(v))]
-    for f, tri in enumerate(faces.tolist()):
-        for q in tri:
-            vertex_faces[q].append(f)
+    short = short[np.argsort(length[short])]
+    a, b = e[short, 0], e[short, 1]
+    emap = EdgeFaces(faces)
+    columns = emap.lookup(a, b) + emap.lookup(b, a)
+    n = len(v)
+    n_ptr, n_of = _adjacency(np.concatenate([e[:, 0], e[:, 1]]),
+                             np.concatenate([e[:, 1], e[:, 0]]), n)
+    f_ptr, f_of = _adjacency(faces.ravel(), np.repeat(np.arange(len(faces)), 3), n)
+
+    def neighbours(q):
+        return set(n_of[n_ptr[q]:n_ptr[q + 1]].tolist())
+
+    def faces_of(q):
+        return set(f_of[f_ptr[q]:f_ptr[q + 1]].tolist())
+
     alive = np.ones(len(faces), dtype=bool)
     locked = set()
-    merged = np.arange(len(v))
-    for k in short[np.argsort(length[short])]:
-        a, b = (int(q) for q in e[k])
+    for a, b, h1, f1, t1, h2, f2, t2 in zip(a.tolist(), b.tolist(),
+                                            *(c.tolist() for c in columns)):
         if a in locked or b in locked:
             continue
-        boundary = ((a, b) in emap) != ((b, a) in emap)
+        boundary = h1 != h2
         if on[a] and on[b] and not boundary:
             continue
-        opposite = {emap[s][1] for s in ((a, b), (b, a)) if s in emap}
-        if neighbours[a] & neighbours[b] != opposite:
+        opposite = {t for t, h in ((t1, h1), (t2, h2)) if h}
+        around_a, around_b = neighbours(a), neighbours(b)
+        if around_a & around_b != opposite:
             continue
         if boundary:
             phi_a = np.arctan2(v[a, 2], v[a, 1])
@@ -567,43 +625,46 @@ def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
             target = v[b]
         else:
             target = 0.5 * (v[a] + v[b])
-        drop = {emap[s][0] for s in ((a, b), (b, a)) if s in emap}
-        ok = True
-        changed = []
-        merged_on = on[a] or on[b]
-        for f in set(vertex_faces[a]) | set(vertex_faces[b]):
-            if f in drop:
-                continue
-            tri = faces[f].copy()
-            others = [q for q in tri.tolist() if q != a and q != b]
-            if merged_on and all(on[q] for q in others):
-                # the face would lie flat on the fiber with all three corners on the contact
-                # line (an "ear"): its middle contact vertex would keep a single face and
-                # vanishing area, which stalls Newton
-                ok = False
-                break
-            before = np.cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
-            p = v[tri].copy()
-            p[(tri == a) | (tri == b)] = target
-            after = np.cross(p[1] - p[0], p[2] - p[0])
-            if np.dot(before, after) <= 0.0:
-                ok = False
-                break
-            changed.append(f)
-        if not ok:
+        drop = {f for f, h in ((f1, h1), (f2, h2)) if h}
+        changed = _collapse_faces(v, faces, on, a, b, target, faces_of(a) | faces_of(b), drop)
+        if changed is None:
             continue
         v[a] = target
         for f in changed:
             faces[f][faces[f] == b] = a
         for f in drop:
             alive[f] = False
-        merged[b] = a
-        locked.update(neighbours[a] | neighbours[b] | {a, b})
+        locked.update(around_a | around_b | {a, b})
     faces = faces[alive]
     used = np.unique(faces)
     index = -np.ones(len(v), dtype=np.int64)
     index[used] = np.arange(len(used))
     return Mesh.from_faces(v[used], index[faces])
+
+
+def _collapse_faces(v, faces, on, a, b, target, around, drop):
+    """The faces round edge (a, b) that a collapse onto ``target`` changes, or None when it
+    would turn one over or lay one flat on the fiber."""
+    changed = []
+    merged_on = on[a] or on[b]
+    for f in around:
+        if f in drop:
+            continue
+        tri = faces[f].copy()
+        others = [q for q in tri.tolist() if q != a and q != b]
+        if merged_on and all(on[q] for q in others):
+            # the face would lie flat on the fiber with all three corners on the contact
+            # line (an "ear"): its middle contact vertex would keep a single face and
+            # vanishing area, which stalls Newton
+            return None
+        before = np.cross(v[tri[1]] - v[tri[0]], v[tri[2]] - v[tri[0]])
+        p = v[tri].copy()
+        p[(tri == a) | (tri == b)] = target
+        after = np.cross(p[1] - p[0], p[2] - p[0])
+        if np.dot(before, after) <= 0.0:
+            return None
+        changed.append(f)
+    return changed
 
 
 def absorb_slivers(mesh, height=SLIVER_HEIGHT):
@@ -621,18 +682,17 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     on = mesh.on_fiber
     faces = mesh.faces
     rho = np.hypot(v[:, 1], v[:, 2])
-    emap = _edge_faces(faces)
     edges = mesh.edges()
-    contact_degree = np.zeros(len(v), dtype=np.int64)
-    cross = on[edges[:, 0]] != on[edges[:, 1]]
-    for a, b in edges[cross].tolist():
-        contact_degree[b if on[a] else a] += 1
-    beside = [emap[(i, j)] for i, j in mesh.contact_edges.tolist()]  # (face, free vertex)
-    opposite = np.array([k for _, k in beside], dtype=np.int64)
+    cross = edges[on[edges[:, 0]] != on[edges[:, 1]]]
+    # contact neighbours of each free vertex: its edges to the contact line
+    contact_degree = np.bincount(np.where(on[cross[:, 0]], cross[:, 1], cross[:, 0]),
+                                 minlength=len(v))
+    ce = mesh.contact_edges
+    _, beside, opposite = EdgeFaces(faces).lookup(ce[:, 0], ce[:, 1])  # face, free vertex
     height = min(height, SLIVER_SLOPE * REGULAR_DEPTH * _typical_slope(mesh, opposite))
     drop, absorbed = [], []     # the sliver faces and their free vertices
     used = set()
-    for (i, j), (f, k) in zip(mesh.contact_edges.tolist(), beside):
+    for (i, j), f, k in zip(ce.tolist(), beside.tolist(), opposite.tolist()):
         if on[k] or k in used or i in used or j in used or contact_degree[k] != 2:
             continue
         if rho[k] - 1.0 > height * np.linalg.norm(v[i] - v[j]):

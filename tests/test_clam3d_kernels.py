@@ -93,7 +93,7 @@ def test_face_gradient_matches_central_differences(w):
 def test_contact_gradient_matches_central_differences():
     mesh = _test_mesh()
     x = mesh.vertices[:, 0].copy()
-    phi = mesh.phi
+    phi = mesh.phi.copy()   # perturbed in place below (a Mesh's own phi is read-only)
     w = np.linspace(0.2, 0.9, len(mesh.contact_edges))
     gx = np.empty_like(x)
     gphi = np.empty_like(x)

@@ -7,7 +7,7 @@ from scipy.spatial import ConvexHull
 
 import barrel
 from clam3d import _kernels
-from clam3d.mesh import (COLLAPSE_BELOW, SPLIT_ABOVE, _edge_faces, _interior_pairs,
+from clam3d.mesh import (COLLAPSE_BELOW, SPLIT_ABOVE, EdgeFaces, _interior_pairs,
                          absorb_slivers, collapse_short_edges, flip_edges, revolve, smooth,
                          split_long_edges, subdivide, upkeep)
 from clam3d.meshsolve import morphology
@@ -160,7 +160,7 @@ def test_slivers_are_flat_faces_not_a_small_angles_regular_first_ring(theta):
     assert absorb_slivers(mesh) is mesh
     # flatten one contact face: its free vertex pressed onto the fiber
     i, j = mesh.contact_edges[0]
-    k = _edge_faces(mesh.faces)[(int(i), int(j))][1]
+    k = EdgeFaces(mesh.faces)[(int(i), int(j))][1]
     v = mesh.vertices.copy()
     v[k, 1:] /= np.hypot(v[k, 1], v[k, 2])
     flat = mesh.with_vertices(v)
@@ -171,9 +171,9 @@ def test_slivers_are_flat_faces_not_a_small_angles_regular_first_ring(theta):
 
 
 def test_edge_bookkeeping_matches_the_row_sort_it_replaced():
-    """unique_edges, boundary_edges and _edge_faces (int64 keys, dictionaries built from
-    columns) give what np.unique(..., axis=0) and the face-by-face loop gave, on an open mesh
-    and with a directed edge repeated (a face turned over: the later face wins)."""
+    """unique_edges, boundary_edges and EdgeFaces (int64 keys, sorted and searched) give what
+    np.unique(..., axis=0) and the face-by-face dictionary gave, on an open mesh and with a
+    directed edge repeated (a face turned over: the later face wins)."""
     from clam3d.mesh import _unique_edge_rows, boundary_edges, unique_edges
 
     mesh = revolve(*barrel.from_volume(40.0, 30.0).profile(400), 0.4)
@@ -194,10 +194,20 @@ def test_edge_bookkeeping_matches_the_row_sort_it_replaced():
             out[(a, b)], out[(b, c)], out[(c, a)] = (f, c), (f, a), (f, b)
         return out
 
-    assert _edge_faces(faces) == loop(faces)
+    assert EdgeFaces(faces).to_dict() == loop(faces)
     # face 0 = (p, q, r) again as (r, p, q): its edges twice, (r, p) from the new face's
     # first edge and face 0's last, so building by columns alone would let face 0 win
     p, q, r = faces[0].tolist()
     turned = np.concatenate([faces, [[r, p, q]]])
-    assert _edge_faces(turned) == loop(turned)
-    assert _edge_faces(turned)[(r, p)] == (len(faces), q)
+    assert EdgeFaces(turned).to_dict() == loop(turned)
+    assert EdgeFaces(turned)[(r, p)] == (len(faces), q)
+    # looked up in bulk: found where a face has the edge, -1 elsewhere (the reverse of a
+    # contact edge, an index past the mesh)
+    i, j = mesh.contact_edges[:3].T
+    found, face, third = EdgeFaces(faces).lookup(np.r_[i, j[:1], len(mesh.vertices)],
+                                                 np.r_[j, i[:1], 0])
+    want = [loop(faces)[(a, b)] for a, b in zip(i.tolist(), j.tolist())]
+    assert found.tolist() == [True] * 3 + [False, False]
+    assert list(zip(face[:3].tolist(), third[:3].tolist())) == want
+    assert face[3:].tolist() == third[3:].tolist() == [-1, -1]
+    assert (int(j[0]), int(i[0])) not in EdgeFaces(faces)
