@@ -425,13 +425,12 @@ class EdgeFaces:
         i, j = np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64)
         valid = (i >= 0) & (i < self._n) & (j >= 0) & (j < self._n)
         want = np.where(valid, i * self._n + j, -1)
-        pos = np.minimum(np.searchsorted(self._key, want), max(len(self._key) - 1, 0))
-        found = valid & (len(self._key) > 0)
-        if len(self._key):
-            found &= self._key[pos] == want
-        face = np.where(found, self._face[pos] if len(self._key) else -1, -1)
-        third = np.where(found, self._third[pos] if len(self._key) else -1, -1)
-        return found, face, third
+        if not len(self._key):
+            none = np.full(want.shape, -1)
+            return np.zeros(want.shape, dtype=bool), none, none.copy()
+        pos = np.minimum(np.searchsorted(self._key, want), len(self._key) - 1)
+        found = valid & (self._key[pos] == want)
+        return found, np.where(found, self._face[pos], -1), np.where(found, self._third[pos], -1)
 
     def __contains__(self, edge):
         return bool(self.lookup([edge[0]], [edge[1]])[0][0])
@@ -532,13 +531,13 @@ def split_long_edges(mesh, edge_length, above=SPLIT_ABOVE):
     order = order[:np.count_nonzero(excess > above)]     # the long edges, longest first
     if len(order) == 0:
         return mesh
-    a, b = e[order, 0], e[order, 1]
+    tails, heads = e[order, 0], e[order, 1]
     emap = EdgeFaces(mesh.faces)
-    columns = emap.lookup(a, b) + emap.lookup(b, a)
+    columns = emap.lookup(tails, heads) + emap.lookup(heads, tails)
     new_v = []    # vertices added, numbered from len(v)
     new_faces = []
     touched = set()
-    for a, b, h1, f1, t1, h2, f2, t2 in zip(a.tolist(), b.tolist(),
+    for a, b, h1, f1, t1, h2, f2, t2 in zip(tails.tolist(), heads.tolist(),
                                             *(c.tolist() for c in columns)):
         sides = [s for s, h in (((a, b, f1, t1), h1), ((b, a, f2, t2), h2)) if h]
         if any(s[2] in touched for s in sides):
@@ -588,9 +587,9 @@ def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
     if len(short) == 0:
         return mesh
     short = short[np.argsort(length[short])]
-    a, b = e[short, 0], e[short, 1]
+    tails, heads = e[short, 0], e[short, 1]
     emap = EdgeFaces(faces)
-    columns = emap.lookup(a, b) + emap.lookup(b, a)
+    columns = emap.lookup(tails, heads) + emap.lookup(heads, tails)
     n = len(v)
     n_ptr, n_of = _adjacency(np.concatenate([e[:, 0], e[:, 1]]),
                              np.concatenate([e[:, 1], e[:, 0]]), n)
@@ -604,7 +603,7 @@ def collapse_short_edges(mesh, edge_length, below=COLLAPSE_BELOW):
 
     alive = np.ones(len(faces), dtype=bool)
     locked = set()
-    for a, b, h1, f1, t1, h2, f2, t2 in zip(a.tolist(), b.tolist(),
+    for a, b, h1, f1, t1, h2, f2, t2 in zip(tails.tolist(), heads.tolist(),
                                             *(c.tolist() for c in columns)):
         if a in locked or b in locked:
             continue
@@ -688,7 +687,9 @@ def absorb_slivers(mesh, height=SLIVER_HEIGHT):
     contact_degree = np.bincount(np.where(on[cross[:, 0]], cross[:, 1], cross[:, 0]),
                                  minlength=len(v))
     ce = mesh.contact_edges
-    _, beside, opposite = EdgeFaces(faces).lookup(ce[:, 0], ce[:, 1])  # face, free vertex
+    found, beside, opposite = EdgeFaces(faces).lookup(ce[:, 0], ce[:, 1])  # face, free vertex
+    if not found.all():
+        raise ValueError("absorb_slivers: the mesh's contact edges are not edges of its faces")
     height = min(height, SLIVER_SLOPE * REGULAR_DEPTH * _typical_slope(mesh, opposite))
     drop, absorbed = [], []     # the sliver faces and their free vertices
     used = set()
