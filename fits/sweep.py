@@ -144,13 +144,30 @@ def run_point(function, point):
 OWNER_POLL = 1.0
 
 
-def _worker_init(owner):
+def _worker_init(owner, blas_threads=None):
     """Set up a local worker: the sweeping process alone answers Ctrl-C (a terminal sends it
-    to the whole group), and the worker ends itself when that process is gone (killed, even
-    by SIGKILL), instead of computing a point nobody will store."""
+    to the whole group), the worker ends itself when that process is gone (killed, even by
+    SIGKILL), instead of computing a point nobody will store, and its BLAS uses at most
+    ``blas_threads`` threads (_limit_blas)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_watch_owner, args=(owner,), daemon=True,
                      name="fiberdrop-owner-watch").start()
+    if blas_threads is not None:
+        _limit_blas(blas_threads)
+
+
+def _limit_blas(threads):
+    """At most ``threads`` threads in each BLAS this process has loaded (numpy's and scipy's
+    OpenBLAS are two libraries, each starting one thread per core). With as many workers as
+    cores, each worker's BLAS threads took the other workers' cores: measured on this 2-core
+    machine in a 2-worker map at stop 36, each worker had two BLAS threads that had used
+    0.17 and 0.19 of its main thread's CPU time. scipy's linear algebra is imported first so
+    that its library is loaded, and limited, too."""
+    import scipy.linalg  # noqa: F401
+    import scipy.sparse.linalg  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=int(threads), user_api="blas")
 
 
 def _owner_gone(owner):
@@ -258,9 +275,11 @@ def _executor(executor, workers, todo):
         return _Local(executor, False, getattr(executor, "_max_workers", None))
     workers = int(min(_cpus() if workers is None else workers, todo))
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    # the cores shared out among the workers: each worker's BLAS gets its share
+    blas_threads = max(1, _cpus() // workers)
     pool = concurrent.futures.ProcessPoolExecutor(
         max_workers=workers, mp_context=multiprocessing.get_context(method),
-        initializer=_worker_init, initargs=(os.getpid(),))
+        initializer=_worker_init, initargs=(os.getpid(), blas_threads))
     return _Local(pool, True, workers)
 
 

@@ -110,6 +110,32 @@ def test_failures_are_stored_with_their_reason_and_rerun_only_when_asked(tmp_pat
     assert {i: after[i] for i in (0, 3)} == ok_rows
 
 
+def blas_threads(point):
+    """A test task: the thread counts of the BLAS libraries of the worker that runs it."""
+    import scipy.linalg  # noqa: F401  (a task's own imports load scipy's BLAS, if not yet)
+    from threadpoolctl import threadpool_info
+
+    counts = sorted(d["num_threads"] for d in threadpool_info() if d["user_api"] == "blas")
+    return {"status": "ok", "value": float(max(counts)), "counts": counts}
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_local_workers_share_the_cores_out_among_their_blas(tmp_path, workers):
+    """Each local worker's BLAS (numpy's and scipy's: two libraries) gets cpus // workers
+    threads, at least one: with as many workers as cores, BLAS threads of one worker had
+    taken the cores of the others."""
+    from fits.sweep import _cpus
+
+    store = str(tmp_path / "runs.sqlite")
+    sweep(blas_threads, [{"index": i} for i in range(2)], store=store, workers=workers,
+          progress=False)
+    want = max(1, _cpus() // workers)
+    for r in rows(store).values():
+        assert r["status"] == "ok", r["reason"]
+        counts = json.loads(r["outputs"])["counts"]
+        assert len(counts) >= 1 and set(counts) == {want}, counts
+
+
 def _as_from_a_terminal():
     # a command started from a terminal has Ctrl-C's default disposition; a test run started
     # in the background of a non-interactive shell has SIGINT ignored, which its children
