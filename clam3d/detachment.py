@@ -82,36 +82,58 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
     if not (math.isfinite(bo) and bo > 0.0):
         raise ValueError(f"bond must be > 0 for a drop to detach (gravity across the fiber), "
                          f"got {bond!r}")
-    t0 = time.perf_counter()
     v0 = (min(DETACH_START * 4.0 * math.pi / bo, DETACH_START_MAX) if start is None
           else float(start))
-    notes, spent = [], []   # spent: the solves of every route's branches and limits
-
-    def left():
-        return max(60.0, max_time - (time.perf_counter() - t0))
-
+    run = _Run(tolerance, edge_length, max_solves, max_time)
     lim = None
     for v in _start_volumes(v0):
-        lim = limit(Scene(v, theta, bond=bo, shape="clamshell"), "volume", +1,
-                    tolerance=tolerance, edge_length=edge_length, max_solves=max_solves,
-                    max_time=left(), min_resolutions=RESOLUTIONS)
-        spent.append(lim.solves)
+        lim = run.limit(Scene(v, theta, bond=bo, shape="clamshell"))
         if lim.kind != "failed" or (lim.branch is not None and lim.branch.states):
             break
-        notes.append(f"no pendant clamshell to start from at V_R = {v:.4g} "
-                     f"({lim.reason[:160]})")
+        run.notes.append(f"no pendant clamshell to start from at V_R = {v:.4g} "
+                         f"({lim.reason[:160]})")
     if lim.kind == "topological change" or not _started(lim):
         # small angles at low Bo: the clamshell closes round the fiber; the drop is a
         # sagging barrel first, which rolls up into a clamshell or folds itself
-        lim = _barrel_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes,
-                            spent)
+        lim = _barrel_route(theta, bo, v0, run)
         if lim.kind == "failed" and theta < ANGLE_ROUTE_FROM:
-            notes.append(lim.reason[:300])
-            lim = _angle_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes,
-                               spent)
+            run.notes.append(lim.reason[:300])
+            lim = _angle_route(theta, bo, v0, run)
     prefix = f"detachment of a pendant drop, theta {theta:g} deg, Bo {bo:g}: "
-    return replace(lim, reason=prefix + "; ".join(notes + [lim.reason]), solves=sum(spent),
-                   wall_time=time.perf_counter() - t0)
+    return replace(lim, reason=prefix + "; ".join(run.notes + [lim.reason]),
+                   solves=sum(run.spent), wall_time=time.perf_counter() - run.t0)
+
+
+class _Run:
+    """One detachment point's budgets, the notes of its routes, and ``spent``: the solves of
+    every branch and limit it runs (the point's solves are their sum). Each limit is of the
+    volume, upwards, located at RESOLUTIONS levels; each gets what is left of the time."""
+
+    def __init__(self, tolerance, edge_length, max_solves, max_time):
+        self.tolerance, self.edge_length = tolerance, edge_length
+        self.max_solves, self.max_time = max_solves, max_time
+        self.t0 = time.perf_counter()
+        self.notes, self.spent = [], []
+
+    def left(self):
+        """Wall time left [s], at least a minute."""
+        return max(60.0, self.max_time - (time.perf_counter() - self.t0))
+
+    def limit(self, scene, **options):
+        """clam3d.limits.limit of ``scene`` in volume, upwards (``options`` as there; the
+        working resolution the point's unless given)."""
+        options.setdefault("edge_length", self.edge_length)
+        lim = limit(scene, "volume", +1, tolerance=self.tolerance, max_solves=self.max_solves,
+                    max_time=self.left(), min_resolutions=RESOLUTIONS, **options)
+        self.spent.append(lim.solves)
+        return lim
+
+    def follow(self, scene, parameter, to, **options):
+        """clam3d.branch.follow within the point's budgets."""
+        branch = br.follow(scene, parameter, to, max_time=self.left(),
+                           max_solves=self.max_solves, **options)
+        self.spent.append(branch.solves)
+        return branch
 
 
 #: Starts tried after v0, as fractions of it, and the smallest start volume [r^3]. A start
@@ -140,24 +162,16 @@ def _started(lim):
 TURNS_CLAMSHELL = ("topological change", "lost stability")
 
 
-def _barrel_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes, spent):
+def _barrel_route(theta, bo, v0, run):
     """The sagging barrel followed up in volume: its fold, or where it rolls up into a
-    clamshell or loses stability, from where the clamshell is followed on to its fold.
-    The solves of each limit are appended to ``spent``."""
-    barrel_lim = limit(Scene(v0, theta, bond=bo, shape="barrel"), "volume", +1,
-                       tolerance=tolerance, edge_length=edge_length, max_solves=max_solves,
-                       max_time=left(), min_resolutions=RESOLUTIONS)
-    spent.append(barrel_lim.solves)
-    notes.append(f"barrel route: {barrel_lim.kind} at V_R = {barrel_lim.value:.6g}")
+    clamshell or loses stability, from where the clamshell is followed on to its fold."""
+    barrel_lim = run.limit(Scene(v0, theta, bond=bo, shape="barrel"))
+    run.notes.append(f"barrel route: {barrel_lim.kind} at V_R = {barrel_lim.value:.6g}")
     if barrel_lim.kind not in TURNS_CLAMSHELL or not math.isfinite(barrel_lim.value):
         return barrel_lim
-    notes.append("past it the liquid is a clamshell, followed on")
-    v = barrel_lim.value * (1.0 + 2.0 * tolerance)
-    lim = limit(Scene(v, theta, bond=bo, shape="clamshell"), "volume", +1, tolerance=tolerance,
-                edge_length=edge_length, max_solves=max_solves, max_time=left(),
-                min_resolutions=RESOLUTIONS)
-    spent.append(lim.solves)
-    return lim
+    run.notes.append("past it the liquid is a clamshell, followed on")
+    v = barrel_lim.value * (1.0 + 2.0 * run.tolerance)
+    return run.limit(Scene(v, theta, bond=bo, shape="clamshell"))
 
 
 #: The angle route (_angle_route) starts from a pendant clamshell at this contact angle
@@ -179,51 +193,40 @@ def seed_estimate(contact_angle, bond):
     return 7.98 * math.cos(math.radians(contact_angle)) ** 0.442 * bond ** -1.129
 
 
-def _angle_route(theta, bo, v0, tolerance, edge_length, max_solves, left, notes, spent):
+def _angle_route(theta, bo, v0, run):
     """The pendant clamshell reached from ANGLE_ROUTE_FROM: started there at
     ANGLE_ROUTE_VOLUME x seed_estimate(theta) (or grown there in volume from a smaller
     drop when that start fails, _grown), carried in contact angle to theta at that volume,
     and followed on in volume to its fold (clam3d.limits.limit from that state). For small
     angles, where neither a pendant clamshell nor the sagging barrel starts or gets far at
-    the drop's own angle. The solves of each branch and of the limit are appended to
-    ``spent``."""
+    the drop's own angle."""
     target = ANGLE_ROUTE_VOLUME * seed_estimate(theta, bo)
     route = f"angle route (from {ANGLE_ROUTE_FROM:g} deg at V_R {target:.6g})"
     at = Scene(target, ANGLE_ROUTE_FROM, bond=bo, shape="clamshell")
-    carried = br.follow(at, "contact_angle", theta, edge_length=edge_length, max_time=left(),
-                        max_solves=max_solves)
-    spent.append(carried.solves)
+    carried = run.follow(at, "contact_angle", theta, edge_length=run.edge_length)
     if not carried.states:    # no start at the target itself: grow one from a smaller drop
-        start, why = _grown(at, v0, edge_length, max_solves, left, spent)
+        start, why = _grown(at, v0, run)
         if start is None:
             return _route_failed(f"{route}: no pendant clamshell at {ANGLE_ROUTE_FROM:g} deg "
                                  f"and V_R {target:.6g} ({why})")
-        carried = br.follow(at, "contact_angle", theta, start=start, max_time=left(),
-                            max_solves=max_solves)
-        spent.append(carried.solves)
+        carried = run.follow(at, "contact_angle", theta, start=start)
     if carried.end != "reached":
         return _route_failed(f"{route}: carried in contact angle, the pendant clamshell did "
                              f"not reach {theta:g} deg ({carried.reason[:200]})")
-    notes.append(f"{route}: reached {theta:g} deg")
+    run.notes.append(f"{route}: reached {theta:g} deg")
     # the branch's last state with its mesh (Branch.tail keeps them) starts the next one
-    lim = limit(Scene(target, theta, bond=bo, shape="clamshell"), "volume", +1,
-                tolerance=tolerance, edge_length=carried.sizing,
-                start=carried.tail[-1][1], max_solves=max_solves, max_time=left(),
-                min_resolutions=RESOLUTIONS)
-    spent.append(lim.solves)
-    return lim
+    return run.limit(Scene(target, theta, bond=bo, shape="clamshell"),
+                     edge_length=carried.sizing, start=carried.tail[-1][1])
 
 
-def _grown(at, v0, edge_length, max_solves, left, spent):
+def _grown(at, v0, run):
     """(state, "") at ``at``'s volume with its mesh, grown in volume from the first of
-    _start_volumes(v0) below it whose pendant clamshell starts, or (None, why); each
-    branch's solves appended to ``spent``."""
+    _start_volumes(v0) below it whose pendant clamshell starts, or (None, why)."""
     why = "no start below it"
     for v in (v for v in _start_volumes(v0) if v < at.volume):
         small = at.with_volume(v)
-        grown = br.follow(small, "volume", at.volume, max_time=left(), max_solves=max_solves,
-                          edge_length=working_resolution(small, edge_length))
-        spent.append(grown.solves)
+        grown = run.follow(small, "volume", at.volume,
+                           edge_length=working_resolution(small, run.edge_length))
         if grown.end == "reached":
             return grown.tail[-1][1], ""
         why = f"from V_R {v:.4g}: {grown.reason[:160]}"

@@ -164,7 +164,6 @@ def _limit_blas(threads):
     0.17 and 0.19 of its main thread's CPU time. scipy's linear algebra is imported first so
     that its library is loaded, and limited, too."""
     import scipy.linalg  # noqa: F401
-    import scipy.sparse.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=int(threads), user_api="blas")
@@ -273,10 +272,11 @@ def _executor(executor, workers, todo):
         if _is_dask_client(executor):
             return _Dask(executor)
         return _Local(executor, False, getattr(executor, "_max_workers", None))
-    workers = int(min(_cpus() if workers is None else workers, todo))
+    cpus = _cpus()
+    workers = int(min(cpus if workers is None else workers, todo))
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     # the cores shared out among the workers: each worker's BLAS gets its share
-    blas_threads = max(1, _cpus() // workers)
+    blas_threads = max(1, cpus // workers)
     pool = concurrent.futures.ProcessPoolExecutor(
         max_workers=workers, mp_context=multiprocessing.get_context(method),
         initializer=_worker_init, initargs=(os.getpid(), blas_threads))

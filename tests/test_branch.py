@@ -303,8 +303,9 @@ def test_the_angle_route_grows_its_start_only_from_smaller_drops(monkeypatch):
 
     monkeypatch.setattr(det.br, "follow", follow)
     at = clam3d.Scene(100.0, 30.0, bond=50.0, shape="clamshell")
-    spent = []
-    start, why = det._grown(at, 300.0, None, 10, lambda: 60.0, spent)
+    run = det._Run(tolerance=0.01, edge_length=None, max_solves=10, max_time=60.0)
+    spent = run.spent
+    start, why = det._grown(at, 300.0, run)
     assert start is None and "stalled" in why
     assert spent == [1] * len(grown_from)
     assert grown_from and all(v < 100.0 and to == 100.0 for v, to in grown_from)
