@@ -77,6 +77,18 @@ UPKEEP_EVERY = 4
 #: V_R 13 on a mesh whose refinement stalls, and clam3d.solve said "became clamshell" for a
 #: stable barrel (tests/test_robustness.py); halving there keeps the path it had.
 RETRY_WITHOUT_UPKEEP = ("volume",)
+#: Below this contact angle [deg] (or above 180 deg less it) every state is upkept, retries
+#: included, and no step is taken without upkeep: the liquid's wedge at the contact line is
+#: thin (its first row of vertices ~h tan(theta) off the fiber), and a mesh left unkept for a
+#: few states stiffens the surface. Measured: theta 5 deg, Bo 0.1, the pendant clamshell at
+#: h = 0.26 from V_R 50, upkept every 4th state: the lowest eigenvalue 0.346 at V_R 60.0
+#: (three states after an upkeep), 0.184 at 63.3 (just upkept); from V_R 110.5 on the upkeep
+#: failed at every 4th state, each step was taken again without it, and on the one mesh kept
+#: from V_R 107.7 the lowest eigenvalue rose from 0.095 to 0.558 at 124.65 (a face there of
+#: quality 2e-4), where the same states upkept and converged again at their own volume had it
+#: at 0.063 (110.46) and failed from 111.5 on. Upkept every state the lowest eigenvalue falls
+#: smoothly (0.216 at 60.0, 0.086 at 107.3, 0.062 at 111.0).
+EVERY_STATE_BELOW = 13.0
 #: |component| of the (unit) gravity direction along the fiber below which it counts as zero.
 AXIS_TOL = 1e-9
 #: A start under gravity that does not converge directly is reached by continuation in Bo
@@ -453,8 +465,9 @@ class _Walk:
                                delta, self.sizing)
         target = value + taken
         # upkeep perturbs the mesh along every mode, the soft one near a fold too: only on
-        # a branch moving at full steps, never on a retry
-        upkeep = len(self.states) % UPKEEP_EVERY == 0 and not self.retrying
+        # a branch moving at full steps, never on a retry (at small angles on every try)
+        strict = self._every_state(target)
+        upkeep = strict or (len(self.states) % UPKEEP_EVERY == 0 and not self.retrying)
         eq = _correct(with_value(scene, parameter, target), guess, self.sizing,
                       self.calibration, upkeep)
         self.solves += 1
@@ -473,7 +486,7 @@ class _Walk:
             return (verdict, _end_reason(verdict, parameter, value, target, eq),
                     (value, target), eq)
         self.retrying = True
-        if upkeep and parameter in RETRY_WITHOUT_UPKEEP:
+        if upkeep and parameter in RETRY_WITHOUT_UPKEEP and not strict:
             # the upkeep, not the step, may be what failed: the same step again without it
             return None
         # the corrector failed
@@ -488,6 +501,12 @@ class _Walk:
                       f"equilibrium beyond it, and the {which} eigenvalue falls to zero like "
                       f"the square root of the distance ({reason})")
         return end, reason, bracket, None
+
+    def _every_state(self, value):
+        """Whether a state at ``value`` of the parameter is upkept on every try
+        (EVERY_STATE_BELOW)."""
+        angle = value if self.parameter == "contact_angle" else self.scene.contact_angle
+        return min(angle, 180.0 - angle) < EVERY_STATE_BELOW
 
     def _halve(self, taken):
         """Halve the step actually taken (the predictor may have shortened it already);
