@@ -100,6 +100,53 @@ def test_a_step_that_fails_with_upkeep_is_tried_again_without_it(monkeypatch):
     assert walk.step()[0] == "failed" and tries == [True, False, True]
 
 
+
+def test_at_a_small_contact_angle_every_try_is_upkept_and_none_is_retried_without(
+        monkeypatch):
+    # theta 5 deg, Bo 0.1 (measured, clam3d.branch.EVERY_STATE_BELOW): a pendant clamshell
+    # whose states were upkept every fourth step, and stepped again without upkeep where
+    # that failed, stiffened on its unkept mesh and never located its fold
+    from types import SimpleNamespace
+
+    import clam3d.branch as branch
+    tries = []
+
+    def correct(scene, guess, sizing, calibration, upkeep):
+        tries.append(upkeep)
+        ok = len(tries) != 2
+        return SimpleNamespace(converged=ok, events=(), morphology="clamshell",
+                               eigenvalues=(0.1,), newton_steps=10, vertices=None,
+                               faces=None, reason="stand-in")
+
+    monkeypatch.setattr(branch, "_correct", correct)
+    monkeypatch.setattr(branch, "predict", lambda eq, mesh, energy, parameter, delta,
+                        sizing: (None, delta))
+    monkeypatch.setattr(branch, "energy_of", lambda scene: None)
+    monkeypatch.setattr(branch, "film_of", lambda scene, eq: math.nan)
+    monkeypatch.setattr(branch.Mesh, "from_faces", staticmethod(lambda v, f: None))
+    start = SimpleNamespace(eigenvalues=(0.1,))
+    walk = object.__new__(branch._Walk)
+    walk.__dict__.update(scene=clam3d.Scene(50.0, 5.0, bond=0.1, shape="clamshell"),
+                         parameter="volume", to=200.0, first=0.1, size=0.1, keep_meshes=True,
+                         direction=1.0, sizing=None, calibration=math.nan, mesh=None,
+                         value=50.0, current=start, states=[start], values=[50.0], tail=[],
+                         solves=1, retrying=False, films=[math.nan])
+    assert walk.step() is None and walk.values[-1] == pytest.approx(55.0)   # upkept: 5 deg
+    assert walk.step() is None and walk.values[-1] == pytest.approx(55.0)   # failed: halved
+    assert walk.size == pytest.approx(0.05)
+    assert walk.step() is None and walk.values[-1] == pytest.approx(57.75)
+    assert tries == [True, True, True]
+    # at 30 deg the same walk upkeeps only every UPKEEP_EVERY-th state, and never a retry
+    walk.scene = clam3d.Scene(50.0, 30.0, bond=0.1, shape="clamshell")
+    assert not walk._every_state(57.75)
+    assert walk.step() is None and tries == [True, True, True, False]   # a 4th state
+    assert walk.step() is None and tries == [True, True, True, False, True]   # and a 5th
+    # a branch in contact angle is judged at the angle it steps to (and 180 deg less it)
+    walk.parameter = "contact_angle"
+    assert walk._every_state(12.0) and walk._every_state(170.0)
+    assert not walk._every_state(14.0) and not walk._every_state(166.0)
+
+
 def test_crossing_locator_on_a_synthetic_crossing():
     # a transversal crossing at 17.83 with curvature: the secant, safeguarded, converges
     # in far fewer evaluations than bisection (which needs ~13 for 1e-3 of 10)
@@ -357,6 +404,20 @@ def test_a_hydrophobic_pendant_drop_falls_off_below_v_r_5():
     lim = clam3d.detachment_volume(150.0, 0.1, tolerance=0.01, max_time=900.0)
     assert lim.kind == "fold", lim.reason
     assert 1.0 < lim.value < 5.0 and lim.uncertainty < 0.1 * lim.value, lim.reason
+
+
+
+@pytest.mark.slow
+def test_a_nearly_wetting_pendant_drop_detaches_where_the_seeds_correlation_says():
+    # theta 5 deg, Bo 0.1: the pendant clamshell's fold, located at three resolutions
+    # (measured 116.3, 115.3, 111.7 at h = 0.52, 0.26, 0.13: 111.7 +- 3.8, 73 s; before
+    # EVERY_STATE_BELOW every route failed). The seed's Eq. 8 gives 107.2 there, extrapolated
+    # beyond its range (theta >= 10 deg, Bo <= 0.0218): hence 10 %, not its 1 % fit
+    import clam3d.detachment as det
+    lim = clam3d.detachment_volume(5.0, 0.1, tolerance=0.01, max_time=900.0)
+    assert lim.kind == "fold", lim.reason
+    assert lim.value == pytest.approx(det.seed_estimate(5.0, 0.1), rel=0.1), lim.reason
+    assert lim.uncertainty < 0.06 * lim.value, lim.reason
 
 
 @pytest.mark.slow
