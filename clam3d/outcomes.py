@@ -19,8 +19,9 @@ fallbacks (issue 13), so that a hard case ends in physics:
    the answer: a fold or a topological change located by clam3d.limits, with its
    uncertainty. The drop then goes to the other shape as in 1; when neither shape holds it
    under gravity, the outcome is "no equilibrium" (the drop falls off) with the end that
-   shows it. A branch that folds before the scene is "no equilibrium" even when the other
-   shape could not be solved (past a fold the drop falls off its branch; _folds_before).
+   shows it. A pendant clamshell's branch that folds before the scene is "no equilibrium"
+   even when the barrel could not be solved (past that fold the drop falls off;
+   _folds_before); past a barrel's fold the clamshell decides.
 3. A converged barrel under gravity across the fiber that is unstable, near its weightless
    roll-up volume, is followed down in volume from a larger drop (_stable_barrel): the stable
    sagged barrel of that branch, where it reaches the scene, is the answer (DESCENT_START).
@@ -42,7 +43,8 @@ The branch ends are expensive (1 to 15 minutes each) and do not depend on the vo
 for, so they are cached within a process per (shape, contact angle, Bond number); each is
 computed within what is left of the fallback budget of the scene that asks for it
 (_cached_end), and the fallbacks of one scene, the heavy drop's check included, stay within
-``fallback_time`` (clam3d.limits may finish a resolution it started past it).
+``fallback_time`` (clam3d.limits may finish a resolution it started past it); the other
+shape's first direct solve has the caller's ``max_time`` whatever is left.
 """
 
 import math
@@ -180,14 +182,12 @@ def solve(scene, accuracy=None, options=None):
         # the shape asked for was not found: a numerical failure, whatever the other shape
         # does; where the other one holds (a direct solve of it, no fallbacks of its own),
         # the reason says so
-        other = _Answer("failed", "not tried: fallback time budget exhausted")
-        if run.left > 0.0:
-            eq = run.direct(twin)
-            other = (_Answer("equilibrium", "", eq=eq, events=eq.events)
-                     if eq.converged and eq.stable else
-                     _Answer("failed", f"its direct solve found no stable state "
-                             f"(converged {eq.converged}, stable {eq.stable}: "
-                             f"{_short(eq.reason, 160)})"))
+        eq = run.direct(twin, own_time=True)
+        other = (_Answer("equilibrium", "", eq=eq, events=eq.events)
+                 if eq.converged and eq.stable else
+                 _Answer("failed", f"its direct solve found no stable state "
+                         f"(converged {eq.converged}, stable {eq.stable}: "
+                         f"{_short(eq.reason, 160)})"))
         return _timed(_combine(scene, first, other), t0)
     other = _one_shape(twin, None, run, side=first.side)
     return _timed(_combine(scene, first, other), t0)
@@ -221,11 +221,15 @@ class _Run:
     def left(self):
         return max(0.0, self.deadline - time.perf_counter())
 
-    def direct(self, scene, side=None):
-        """solve_mesh on ``scene`` with the caller's options, within the time left; a
-        clamshell at ``side`` when given (the caller's side only for the shape asked for)."""
+    def direct(self, scene, side=None, own_time=False):
+        """solve_mesh on ``scene`` with the caller's options, within the time left (the
+        caller's ``max_time`` whatever is left when ``own_time``: the other shape's first
+        solve, _one_shape); a clamshell at ``side`` when given (the caller's side
+        only for the shape asked for)."""
         opts = dict(self.options)
-        opts["max_time"] = min(opts.get("max_time", MAX_TIME), self.left)
+        opts["max_time"] = opts.get("max_time", MAX_TIME)
+        if not own_time:
+            opts["max_time"] = min(opts["max_time"], self.left)
         if side is not None and scene.shape == "clamshell":
             opts["side"] = side
         elif scene.shape != self.asked:
@@ -258,7 +262,12 @@ def _one_shape(scene, direct, run, side=None):
         heavy = _heavy_end(scene, run)
         if heavy is not None:
             return heavy
-        direct = run.direct(scene, side)
+        # the other shape's first solve, a direct one as the shape asked for had, gets the
+        # caller's max_time even when the fallbacks used up their budget: without it there
+        # is no answer. Measured: theta 5 deg, Bo 0.1, V_R 5, the barrel's fallbacks (its
+        # branch in Bo, then its fold located) took the 600 s, and the clamshell, which
+        # converges alone in 75 s, was left seconds and read "time limit"
+        direct = run.direct(scene, side, own_time=True)
     if direct.converged:
         return _Answer("equilibrium", "", eq=direct)
     turned = _topological(direct)
@@ -715,7 +724,7 @@ def _combine(scene, first, other):
                        reason=f"{lead}: {first.text}; the {twin}: {eq.reason}",
                        events=first.events + other.events)
     ends = [a for a in (first, other) if a.kind == "ends"]
-    if ends and scene.bond > 0.0 and (other.kind != "failed" or _folds_before(first)):
+    if ends and scene.bond > 0.0 and (other.kind != "failed" or _folds_before(scene, first)):
         return _no_equilibrium(scene, first, other, ends[0])
     if first.kind == "turned" and other.kind in ("turned", "unstable"):
         text = (f"neither shape holds: {first.text}, and the {twin} placed where the liquid "
@@ -727,13 +736,17 @@ def _combine(scene, first, other):
     return _failed(scene, _Answer("failed", text, eq=base, events=first.events + other.events))
 
 
-def _folds_before(answer):
-    """True when ``answer`` is its shape's branch folding before the scene (a located fold,
-    not a loss of stability): past a fold no state of that branch exists, and the drop falls
-    off it (the pendant drop detaches, DESIGN.md section 4) whatever the other shape does, so
-    the answer does not wait on the other shape's solve. A branch that only loses stability
-    leaves the drop free to go elsewhere: that answer needs the other shape."""
-    return answer.kind == "ends" and getattr(answer.limit, "kind", None) == "fold"
+def _folds_before(scene, answer):
+    """True when ``answer`` is the pendant clamshell's branch folding before the scene (a
+    located fold, not a loss of stability): past that fold no pendant state exists, and the
+    drop falls off the fiber (it detaches, DESIGN.md section 4) whatever the barrel does, so
+    the answer does not wait on the barrel's solve. A branch that only loses stability
+    leaves the drop free to go elsewhere, and so does a barrel's fold: past it the barrel
+    turns into a clamshell, which a light drop does not fall off (theta 5 deg, Bo 0.1,
+    V_R 5: the barrel's branch in Bo folds at 0.0195, the clamshell there converges,
+    stable); those answers need the other shape."""
+    return (scene.shape == "clamshell" and answer.kind == "ends"
+            and getattr(answer.limit, "kind", None) == "fold")
 
 
 def _no_equilibrium(scene, first, other, end):

@@ -172,6 +172,17 @@ def test_a_located_fold_is_no_equilibrium_though_the_other_shape_failed(small_st
     assert outcomes._combine(scene, unstable, other).outcome == "failed"
     # without gravity the fold is no detachment
     assert outcomes._combine(scene.with_bond(0.0), end, other).outcome == "failed"
+    # past a barrel's fold the barrel turns into a clamshell, which a light drop does not
+    # fall off (theta 5 deg, Bo 0.1, V_R 5, measured): with the clamshell unresolved, that
+    # is a failure, and with it resolved, the clamshell
+    light = Scene(5.0, 5.0, bond=0.1, shape="barrel")
+    folds = outcomes._Answer("ends", "the sagging barrel branch folds at Bo = 0.0195 (test)",
+                             limit=fold, last=barrel_eq)
+    eq = outcomes._combine(light, folds, other)
+    check_outcome(eq)
+    assert eq.outcome == "failed" and "folds at Bo = 0.0195" in eq.reason
+    held = outcomes._Answer("equilibrium", "", eq=clam_eq)
+    assert outcomes._combine(light, folds, held).outcome == "became clamshell"
 
 
 def _unstable(eq):
@@ -296,6 +307,23 @@ def test_a_branch_end_is_computed_within_the_budget_asked_and_kept(monkeypatch):
     outcomes._cached_end("c", 1e6, quick)
     outcomes._cached_end("d", -5.0, quick)
     assert calls[-2:] == [outcomes.FALLBACK_TIME, 0.0]
+
+
+def test_the_other_shape_is_solved_with_its_own_time_when_the_fallbacks_used_theirs(
+        monkeypatch):
+    # theta 5 deg, Bo 0.1, V_R 5 (measured): the barrel's fallbacks took their 600 s and the
+    # clamshell, which converges alone in 75 s, was left seconds; its first solve has the
+    # caller's max_time, a fallback solve only what is left
+    import time as _time
+
+    asked = []
+    monkeypatch.setattr(outcomes, "solve_mesh",
+                        lambda scene, accuracy=None, **opts: asked.append(opts["max_time"]))
+    run = outcomes._Run(None, {"max_time": 120.0}, "barrel", _time.perf_counter() - 1.0)
+    clam = Scene(5.0, 5.0, bond=0.1, shape="clamshell")
+    run.direct(clam)
+    run.direct(clam, own_time=True)
+    assert asked == [0.0, 120.0]
 
 
 def test_a_scene_past_the_located_fold_ends_though_a_coarser_branch_went_further():
