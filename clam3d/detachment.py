@@ -92,7 +92,11 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
             break
         run.notes.append(f"no pendant clamshell to start from at V_R = {v:.4g} "
                          f"({lim.reason[:160]})")
-    if lim.kind == "topological change" or not _started(lim):
+    if _failed_early(lim, v0):
+        run.notes.append(f"the pendant branch from V_R = {lim.branch.values[0]:.6g} failed "
+                         f"at {lim.branch.values[-1]:.6g}, below {v0:.6g}, far from any "
+                         f"fold ({lim.reason[:160]})")
+    if lim.kind == "topological change" or not _started(lim) or _failed_early(lim, v0):
         # small angles at low Bo: the clamshell closes round the fiber; the drop is a
         # sagging barrel first, which rolls up into a clamshell or folds itself
         lim = _barrel_route(theta, bo, v0, run)
@@ -153,6 +157,17 @@ def _start_volumes(v0):
 
 def _started(lim):
     return lim is not None and lim.branch is not None and bool(lim.branch.states)
+
+
+def _failed_early(lim, v0):
+    """Whether the pendant branch started (at a fraction of ``v0``) and failed before
+    reaching ``v0``, 0.3 of the force-balance scale and below every fold measured (0.5 to
+    1.6 of it): that failure says nothing of the fold, and the other routes are tried.
+    Measured: theta 10 deg, Bo 0.0044, the start at V_R 85.7 (the larger ones close round
+    the fiber) converged and its branch failed at 86.75 (stalled), which had ended the
+    point in 11 s without the angle route."""
+    return (lim.kind == "failed" and _started(lim) and bool(lim.branch.values)
+            and lim.branch.values[-1] < v0)
 
 
 #: Ends of the sagging barrel past which the liquid is a clamshell, still held: it rolls up

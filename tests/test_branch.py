@@ -271,6 +271,35 @@ def test_a_sagging_barrel_that_loses_stability_is_followed_on_as_a_clamshell(mon
     assert "lost stability at V_R = 3748" in lim.reason and "clamshell, followed on" in lim.reason
 
 
+def test_a_pendant_branch_that_fails_far_below_its_fold_is_no_answer(monkeypatch):
+    # theta 10 deg, Bo 0.0044 (measured): the pendant start at V_R 85.7 converged and its
+    # branch failed at 86.75, which ended the point without the other routes; a branch that
+    # failed beyond the default start (0.3 x 4 pi / Bo) is the answer as before
+    import clam3d.detachment as det
+    from clam3d.limits import Limit
+    calls = []
+    v0 = det.DETACH_START * 4.0 * math.pi / 0.0044
+
+    def stand_in(scene, parameter, direction, **options):
+        calls.append(scene.shape)
+        if scene.shape == "barrel":
+            return Limit(3000.0, 30.0, "fold", "volume", 1, "mesh", True, "the barrel's fold")
+        branch = SimpleNamespace(states=("a state",), values=(scene.volume, failed_at))
+        return Limit(math.nan, math.nan, "failed", "volume", 1, "mesh", False, "stalled",
+                     branch=branch)
+
+    monkeypatch.setattr(det, "limit", stand_in)
+    monkeypatch.setattr(det, "_start_volumes", lambda v0: [0.1 * v0])
+    failed_at = 86.75
+    lim = det.detachment_volume(10.0, 0.0044)
+    assert calls == ["clamshell", "barrel"] and (lim.kind, lim.value) == ("fold", 3000.0)
+    assert "failed at 86.75, below" in lim.reason
+    calls.clear()
+    failed_at = 1.2 * v0
+    lim = det.detachment_volume(10.0, 0.0044)
+    assert calls == ["clamshell"] and lim.kind == "failed"
+
+
 def test_where_neither_shape_starts_the_pendant_drop_is_carried_from_a_wider_angle(monkeypatch):
     # theta 5 deg, Bo 0.01 (measured): no pendant clamshell start converged (V_R 377, 126)
     # and the sagging barrel's branch failed at 549; carried from 20 deg at V_R 1200 the
