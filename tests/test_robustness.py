@@ -207,9 +207,15 @@ REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/
     # the direct solve ended otherwise (stalled, not turned) and this read "failed" (~70 s):
     # a solve cut by its time budget depends on the machine's load
     (100.0, 20.0, 0.05, "barrel", "became clamshell"),
-    # the barrel's branch in Bo rolls up on the way: the clamshell placed where its liquid
-    # went holds (~9 min on a loaded machine)
-    (5.0, 5.0, 0.01, "barrel", "became clamshell"),
+    # the small drops that stalled (issue 13): the barrel's branch in Bo folds at 0.0195 and
+    # the clamshell holds, the same energy as its own row (4.5465; 904 s, stop 37) ...
+    (5.0, 5.0, 0.1, "barrel", "became clamshell"),
+    # ... and the V_R 5 barrel at Bo 0.01, which had read "became clamshell" from a contact
+    # line crossing itself on the mesh, converges (stable, metastable: 22 s)
+    (5.0, 5.0, 0.01, "barrel", "converged"),
+    # Bo V_R = 30: the pendant clamshell at 5 deg folds at V_R 111.7 +- 3.8 (6 s, its fold
+    # computed first in that process: 73 s)
+    (300.0, 5.0, 0.1, "clamshell", "no equilibrium"),
     # Bo V_R = 30 against a pendant fold at V_R ~ 38 and a barrel that rolls up at ~76 (~6 min)
     (300.0, 90.0, 0.1, "clamshell", "no equilibrium"),
     # just past that fold (37.97 +- 0.06): the coarse meshes hold it (their fold is at 38.92
@@ -229,7 +235,7 @@ REAL_OUTCOMES = [  # (V_R, theta, Bo, shape, outcome), measured with benchmarks/
 
 
 @pytest.mark.slow
-@pytest.mark.grid  # 1 to 6 minutes a scene
+@pytest.mark.grid  # 1 to 15 minutes a scene
 @pytest.mark.parametrize("volume, theta, bond, shape, outcome", REAL_OUTCOMES)
 def test_each_outcome_is_reached_by_a_scene(volume, theta, bond, shape, outcome):
     eq = clam3d.solve(Scene(volume, theta, bond=bond, shape=shape), method="mesh",
