@@ -439,9 +439,10 @@ def test_a_hydrophobic_pendant_drop_falls_off_below_v_r_5():
 @pytest.mark.slow
 def test_a_nearly_wetting_pendant_drop_detaches_where_the_seeds_correlation_says():
     # theta 5 deg, Bo 0.1: the pendant clamshell's fold, located at three resolutions
-    # (measured 116.3, 115.3, 111.7 at h = 0.52, 0.26, 0.13: 111.7 +- 3.8, 73 s; before
-    # EVERY_STATE_BELOW every route failed). The seed's Eq. 8 gives 107.2 there, extrapolated
-    # beyond its range (theta >= 10 deg, Bo <= 0.0218): hence 10 %, not its 1 % fit
+    # (measured 111.7 +- 3.8 in 73 s, and in another run 111.30 +- 0.32 in 324 s, its h = 0.52
+    # branch failing early; before EVERY_STATE_BELOW every route failed). The seed's Eq. 8
+    # gives 107.2 there, extrapolated beyond its range (theta >= 10 deg, Bo <= 0.0218):
+    # hence 10 %, not its 1 % fit
     import clam3d.detachment as det
     lim = clam3d.detachment_volume(5.0, 0.1, tolerance=0.01, max_time=900.0)
     assert lim.kind == "fold", lim.reason
