@@ -92,11 +92,12 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
             break
         run.notes.append(f"no pendant clamshell to start from at V_R = {v:.4g} "
                          f"({lim.reason[:160]})")
-    if _failed_early(lim, v0):
+    early = _failed_early(lim, v0)
+    if early:
         run.notes.append(f"the pendant branch from V_R = {lim.branch.values[0]:.6g} failed "
                          f"at {lim.branch.values[-1]:.6g}, below {v0:.6g}, far from any "
                          f"fold ({lim.reason[:160]})")
-    if lim.kind == "topological change" or not _started(lim) or _failed_early(lim, v0):
+    if lim.kind == "topological change" or not _started(lim) or early:
         # small angles at low Bo: the clamshell closes round the fiber; the drop is a
         # sagging barrel first, which rolls up into a clamshell or folds itself
         lim = _barrel_route(theta, bo, v0, run)

@@ -227,9 +227,8 @@ class _Run:
         solve, _one_shape); a clamshell at ``side`` when given (the caller's side
         only for the shape asked for)."""
         opts = dict(self.options)
-        opts["max_time"] = opts.get("max_time", MAX_TIME)
-        if not own_time:
-            opts["max_time"] = min(opts["max_time"], self.left)
+        asked = opts.get("max_time", MAX_TIME)
+        opts["max_time"] = asked if own_time else min(asked, self.left)
         if side is not None and scene.shape == "clamshell":
             opts["side"] = side
         elif scene.shape != self.asked:

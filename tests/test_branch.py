@@ -62,59 +62,16 @@ def test_a_fold_is_seen_on_the_mode_that_goes_to_zero_not_only_the_lowest():
     assert _no_solution(flat, values, "volume", 11262.1, 11292.7)[0] == "failed"
 
 
-def test_a_step_that_fails_with_upkeep_is_tried_again_without_it(monkeypatch):
-    # theta 30 deg, Bo 0.001 (measured): a branch at small steps ended on its first failed
-    # solve, one with mesh upkeep, which creeps where the same step without upkeep converges
-    from types import SimpleNamespace
-
+def _stand_in_walk(monkeypatch, converged, scene, **state):
+    """A clam3d.branch._Walk on ``scene`` whose corrector is a stand-in: it records each try's
+    upkeep in ``tries`` and converges when converged(tries) says so; ``state`` sets the walk's
+    own. Returns (walk, tries, start state)."""
     import clam3d.branch as branch
     tries = []
 
     def correct(scene, guess, sizing, calibration, upkeep):
         tries.append(upkeep)
-        return SimpleNamespace(converged=not upkeep, events=(), morphology="clamshell",
-                               eigenvalues=(0.1,), newton_steps=10, vertices=None,
-                               faces=None, reason="stand-in")
-
-    monkeypatch.setattr(branch, "_correct", correct)
-    monkeypatch.setattr(branch, "predict", lambda eq, mesh, energy, parameter, delta,
-                        sizing: (None, delta))
-    monkeypatch.setattr(branch, "energy_of", lambda scene: None)
-    monkeypatch.setattr(branch.Mesh, "from_faces", staticmethod(lambda v, f: None))
-    walk = object.__new__(branch._Walk)
-    start = SimpleNamespace(eigenvalues=(0.1,))
-    walk.__dict__.update(scene=clam3d.Scene(100.0, 30.0, bond=0.001, shape="clamshell"),
-                         parameter="volume", to=200.0, first=0.1, size=0.1 / 60.0,
-                         keep_meshes=True, direction=1.0, sizing=None, calibration=math.nan,
-                         mesh=None, value=100.0, current=start, states=[start] * 4,
-                         values=[97.0, 98.0, 99.0, 100.0], tail=[], solves=1, retrying=False,
-                         films=[math.nan] * 4)
-    # the fourth state's step carries upkeep; its failure is no reason to end the branch
-    assert walk.step() is None and tries == [True]
-    assert walk.step() is None and tries == [True, False]
-    assert walk.values[-1] > 100.0 and len(walk.states) == 5
-    # not in Bo (RETRY_WITHOUT_UPKEEP): there the step is halved, here below its minimum
-    walk.__dict__.update(parameter="bond", to=0.01, value=0.001, size=0.2 / 60.0,
-                         first=0.2, states=[start] * 4, values=[7e-4, 8e-4, 9e-4, 1e-3],
-                         retrying=False)
-    assert walk.step()[0] == "failed" and tries == [True, False, True]
-
-
-
-def test_at_a_small_contact_angle_every_try_is_upkept_and_none_is_retried_without(
-        monkeypatch):
-    # theta 5 deg, Bo 0.1 (measured, clam3d.branch.EVERY_STATE_BELOW): a pendant clamshell
-    # whose states were upkept every fourth step, and stepped again without upkeep where
-    # that failed, stiffened on its unkept mesh and never located its fold
-    from types import SimpleNamespace
-
-    import clam3d.branch as branch
-    tries = []
-
-    def correct(scene, guess, sizing, calibration, upkeep):
-        tries.append(upkeep)
-        ok = len(tries) != 2
-        return SimpleNamespace(converged=ok, events=(), morphology="clamshell",
+        return SimpleNamespace(converged=converged(tries), events=(), morphology="clamshell",
                                eigenvalues=(0.1,), newton_steps=10, vertices=None,
                                faces=None, reason="stand-in")
 
@@ -126,11 +83,42 @@ def test_at_a_small_contact_angle_every_try_is_upkept_and_none_is_retried_withou
     monkeypatch.setattr(branch.Mesh, "from_faces", staticmethod(lambda v, f: None))
     start = SimpleNamespace(eigenvalues=(0.1,))
     walk = object.__new__(branch._Walk)
-    walk.__dict__.update(scene=clam3d.Scene(50.0, 5.0, bond=0.1, shape="clamshell"),
-                         parameter="volume", to=200.0, first=0.1, size=0.1, keep_meshes=True,
-                         direction=1.0, sizing=None, calibration=math.nan, mesh=None,
-                         value=50.0, current=start, states=[start], values=[50.0], tail=[],
-                         solves=1, retrying=False, films=[math.nan])
+    walk.__dict__.update(scene=scene, parameter="volume", to=200.0, first=0.1,
+                         keep_meshes=True, direction=1.0, sizing=None, calibration=math.nan,
+                         mesh=None, current=start, tail=[], solves=1, retrying=False)
+    walk.__dict__.update(state)
+    walk.states = [start] * len(walk.values)
+    walk.films = [math.nan] * len(walk.values)
+    return walk, tries, start
+
+
+def test_a_step_that_fails_with_upkeep_is_tried_again_without_it(monkeypatch):
+    # theta 30 deg, Bo 0.001 (measured): a branch at small steps ended on its first failed
+    # solve, one with mesh upkeep, which creeps where the same step without upkeep converges
+    walk, tries, start = _stand_in_walk(
+        monkeypatch, lambda tries: not tries[-1],
+        clam3d.Scene(100.0, 30.0, bond=0.001, shape="clamshell"),
+        size=0.1 / 60.0, value=100.0, values=[97.0, 98.0, 99.0, 100.0])
+    # the fourth state's step carries upkeep; its failure is no reason to end the branch
+    assert walk.step() is None and tries == [True]
+    assert walk.step() is None and tries == [True, False]
+    assert walk.values[-1] > 100.0 and len(walk.states) == 5
+    # not in Bo (RETRY_WITHOUT_UPKEEP): there the step is halved, here below its minimum
+    walk.__dict__.update(parameter="bond", to=0.01, value=0.001, size=0.2 / 60.0,
+                         first=0.2, states=[start] * 4, values=[7e-4, 8e-4, 9e-4, 1e-3],
+                         retrying=False)
+    assert walk.step()[0] == "failed" and tries == [True, False, True]
+
+
+def test_at_a_small_contact_angle_every_try_is_upkept_and_none_is_retried_without(
+        monkeypatch):
+    # theta 5 deg, Bo 0.1 (measured, clam3d.branch.EVERY_STATE_BELOW): a pendant clamshell
+    # whose states were upkept every fourth step, and stepped again without upkeep where
+    # that failed, stiffened on its unkept mesh and never located its fold
+    walk, tries, _ = _stand_in_walk(
+        monkeypatch, lambda tries: len(tries) != 2,
+        clam3d.Scene(50.0, 5.0, bond=0.1, shape="clamshell"),
+        size=0.1, value=50.0, values=[50.0])
     assert walk.step() is None and walk.values[-1] == pytest.approx(55.0)   # upkept: 5 deg
     assert walk.step() is None and walk.values[-1] == pytest.approx(55.0)   # failed: halved
     assert walk.size == pytest.approx(0.05)

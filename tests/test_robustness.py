@@ -6,6 +6,7 @@ Never NaN in a state returned, never a vertex inside the fiber, never a silently
 """
 
 import math
+import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -320,12 +321,10 @@ def test_the_other_shape_is_solved_with_its_own_time_when_the_fallbacks_used_the
     # theta 5 deg, Bo 0.1, V_R 5 (measured): the barrel's fallbacks took their 600 s and the
     # clamshell, which converges alone in 75 s, was left seconds; its first solve has the
     # caller's max_time, a fallback solve only what is left
-    import time as _time
-
     asked = []
     monkeypatch.setattr(outcomes, "solve_mesh",
                         lambda scene, accuracy=None, **opts: asked.append(opts["max_time"]))
-    run = outcomes._Run(None, {"max_time": 120.0}, "barrel", _time.perf_counter() - 1.0)
+    run = outcomes._Run(None, {"max_time": 120.0}, "barrel", time.perf_counter() - 1.0)
     clam = Scene(5.0, 5.0, bond=0.1, shape="clamshell")
     run.direct(clam)
     run.direct(clam, own_time=True)
