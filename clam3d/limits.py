@@ -619,19 +619,45 @@ def _in_range(parameter, value, held):
 
 def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf):
     """The end on the finer level (meshes subdivided once): a short branch at h / 2 from a
-    state behind the coarse end, followed to its own end. The start is the latest state of
-    the coarse branch's tail, at least one coarse bracket width behind the end, whose mesh
-    subdivided and converged again lies on the stable side (for a fold or a crossing: the
-    lowest eigenvalue positive); when the tail holds none, the coarse branch is stepped back
-    from its earliest kept state (widths doubling) for one. The short branch stops at the
-    deadline. Returns (the _Near of that end, "") or (None, why) when no start was found or
-    the branch ran out of time before its end (the finer level cannot be located: never the
-    coarse state passed off as a finer one)."""
+    state behind the coarse end (_finer_start), followed to its own end, which must be an
+    end of a branch (_finer_end). The short branch stops at the deadline. Returns (the _Near
+    of that end, "") or (None, why) when no start was found, the branch ran out of time
+    before its end, or it stopped without an end's signature (the finer level cannot be
+    located: never the coarse state, nor a corrector's stop, passed off as a finer end)."""
     sizing = branch.sizing.scaled(0.5)
     good, bad = coarse["bracket"]
     width = max(abs(bad - good), 0.01 * abs(good))
     toward_end = math.copysign(1.0, bad - good)
-    solves, start, origin = 0, None, good
+    start, origin, solves = _finer_start(scene, parameter, kind, branch, sizing, good, width,
+                                         toward_end)
+    if start is None:
+        return None, ("no state at the finer resolution to start from (every start tried "
+                      "lies past its end there)")
+    far = _in_range(parameter, bad + toward_end * 4.0 * width, bad)
+    fine = br.follow(br.with_value(scene, parameter, origin), parameter, far, start=start,
+                     step=(width / abs(origin)) if br.RELATIVE[parameter] else width,
+                     max_solves=max(4, max_solves - solves),
+                     max_time=max(0.0, deadline - time.perf_counter()))
+    if br.out_of_budget(fine):
+        return None, f"the finer branch ran out of its budget before its end ({fine.reason})"
+    solves += fine.solves - 1
+    fine, spent, why = _finer_end(fine, kind, far, parameter)
+    solves += spent
+    if fine is None:
+        return None, why
+    past = fine.bracket[1] if fine.bracket is not None else far
+    return _Near(sizing, fine.values[-1], fine.states[-1], fine.last_mesh, past,
+                 fine.failed_state, list(zip(fine.values, fine.states)), solves,
+                 branch=fine), ""
+
+
+def _finer_start(scene, parameter, kind, branch, sizing, good, width, toward_end):
+    """(start, origin, solves): the finer level's first state, the latest state of the coarse
+    branch's tail at least one bracket ``width`` behind the end whose mesh subdivided and
+    converged again lies on the stable side (for a fold or a crossing: the lowest eigenvalue
+    positive); when the tail holds none, the coarse branch is stepped back from its earliest
+    kept state (widths doubling) for one. (None, good, solves) when none is found."""
+    solves = 0
 
     def try_start(value, mesh):
         eq = _subdivided(br.with_value(scene, parameter, value), mesh, sizing)
@@ -644,39 +670,47 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf
         start = try_start(value, mesh)
         solves += 1
         if start is not None:
-            origin = value
-            break
-    if start is None and branch.tail:
-        v0, eq0, mesh0 = branch.tail[0]
-        back = max(width, abs(good - v0))
-        for _ in range(STEP_BACK_TRIES):
-            value = v0 - toward_end * back
-            if _in_range(parameter, value, v0) != value:
-                break   # stepping back further would leave the parameter's range
-            eq, mesh = _solve_at(scene, parameter, value, eq0, mesh0, branch.sizing)
+            return start, value, solves
+    if not branch.tail:
+        return None, good, solves
+    v0, eq0, mesh0 = branch.tail[0]
+    back = max(width, abs(good - v0))
+    for _ in range(STEP_BACK_TRIES):
+        value = v0 - toward_end * back
+        if _in_range(parameter, value, v0) != value:
+            break   # stepping back further would leave the parameter's range
+        eq, mesh = _solve_at(scene, parameter, value, eq0, mesh0, branch.sizing)
+        solves += 1
+        if mesh is not None and eq.converged:
+            start = try_start(value, mesh)
             solves += 1
-            if mesh is not None and eq.converged:
-                start = try_start(value, mesh)
-                solves += 1
-                if start is not None:
-                    origin = value
-                    break
-            back *= 2.0
-    if start is None:
-        return None, ("no state at the finer resolution to start from (every start tried "
-                      "lies past its end there)")
-    far = _in_range(parameter, bad + toward_end * 4.0 * width, bad)
-    fine = br.follow(br.with_value(scene, parameter, origin), parameter, far, start=start,
-                     step=(width / abs(origin)) if br.RELATIVE[parameter] else width,
-                     max_solves=max(4, max_solves - solves),
-                     max_time=max(0.0, deadline - time.perf_counter()))
-    if br.out_of_budget(fine):
-        return None, f"the finer branch ran out of its budget before its end ({fine.reason})"
-    solves += fine.solves - 1
-    past = fine.bracket[1] if fine.bracket is not None else far
-    return _Near(sizing, fine.values[-1], fine.states[-1], fine.last_mesh, past,
-                 fine.failed_state, list(zip(fine.values, fine.states)), solves,
-                 branch=fine), ""
+            if start is not None:
+                return start, value, solves
+        back *= 2.0
+    return None, good, solves
+
+
+def _finer_end(fine, kind, far, parameter):
+    """(branch, solves, "") when the finer level's short branch ended at an end of a branch,
+    else (None, solves, why). A branch whose corrector failed (a corrector's stop, not an
+    end) counts for a fold only when pressure control from its last state confirms one
+    (_fold_under_pressure); one that reached ``far`` has no end within the search. Measured:
+    theta 5 deg, Bo 0.01, the pendant fold at h = 0.4 (1662, with the square-root
+    signature); at h = 0.2 the short branch stopped at 1473.8 (the contact line crept), where
+    pressure-controlled states go on growing in volume with every eigenvalue positive, and
+    that stop had been located as the finer fold (1411 +- 63, biased low)."""
+    if fine.end == "reached":
+        return None, 0, (f"the finer branch reached {br.SYMBOLS[parameter]} = {far:.6g}, four "
+                         f"coarse brackets past the coarse end, without an end")
+    if fine.end != "failed":
+        return fine, 0, ""
+    solves = 0
+    if kind == "fold" and _corrector_failed(fine):
+        fine, solves = _fold_under_pressure(fine, 0)
+        if fine.end == "fold":
+            return fine, solves, ""
+    return None, solves, (f"the finer branch stopped without the signature of an end "
+                          f"({fine.reason[:300]})")
 
 
 def _pressure_step(branch, fine_branch):

@@ -73,8 +73,9 @@ END_TOLERANCE = 0.01
 #: A scene counts as past an end when its parameter lies beyond the end by more than
 #: END_MARGIN times the end's uncertainty (and beyond the last state found on the branch).
 END_MARGIN = 2.0
-#: A fold seen at one resolution only (on the unstable part past a located loss of stability)
-#: counts as before the scene when the scene lies beyond it by more than this fraction: the
+#: A fold seen at one resolution only (on the unstable part past a located loss of stability,
+#: or a located end whose finer level was not, its uncertainty NaN: _beyond_end) counts as
+#: before the scene when the scene lies beyond it by more than this fraction: the
 #: located folds moved by 2 to 6 % between h = 0.8 (or 0.52) and their finest level (theta
 #: 10 deg, Bo 0.0218: 649.2 -> 634.6; 90 deg, 0.01: 640.9 -> 622.3; 150 deg, 0.01: 54.85 ->
 #: 51.70).
@@ -639,10 +640,14 @@ def _past_end(scene, end, parameter):
 
 
 def _beyond_end(value, end):
-    """``value`` lies past the located ``end`` by more than END_MARGIN times its uncertainty
-    (never, for an end without one)."""
-    unc = end.uncertainty if math.isfinite(end.uncertainty) else math.inf
-    return end.direction * value > end.direction * end.value + END_MARGIN * unc
+    """``value`` lies past the located ``end`` by more than END_MARGIN times its uncertainty;
+    for an end located at one resolution only (its uncertainty NaN: the finer level was not
+    located, clam3d.limits._finer), by more than UNLOCATED_MARGIN of its value."""
+    if math.isfinite(end.uncertainty):
+        margin = END_MARGIN * end.uncertainty
+    else:
+        margin = UNLOCATED_MARGIN * abs(end.value)
+    return end.direction * value > end.direction * end.value + margin
 
 
 def _last_found(end):

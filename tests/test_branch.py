@@ -751,6 +751,34 @@ def test_a_branch_out_of_budget_is_not_followed_again(monkeypatch):
     assert got is coarse
 
 
+def test_a_finer_level_that_stops_at_a_corrector_failure_is_not_located(monkeypatch):
+    # theta 5 deg, Bo 0.01 (measured): the h = 0.2 short branch stopped at 1473.8 (the
+    # contact line crept) where pressure-controlled states go on growing in volume with every
+    # eigenvalue positive; that stop had been taken for the finer fold (1411 +- 63)
+    import clam3d.limits as lim_mod
+    stopped = _stand_in_branch("failed", "no clamshell converged beyond volume = 1473.8 "
+                               "(contact line crept)", [0.20, 0.19, 0.185, 0.18], h=0.2,
+                               volumes=[1440.0, 1455.0, 1465.0, 1473.8])
+    monkeypatch.setattr(lim_mod.br, "pressure_states", lambda b, n, step=None: [
+        {"pressure": 0.175, "volume": 1480.0, "converged": True, "lowest": 0.02},
+        {"pressure": 0.17, "volume": 1490.0, "converged": True, "lowest": 0.01}])
+    got, solves, why = lim_mod._finer_end(stopped, "fold", 1700.0, "volume")
+    assert got is None and solves == 2 and "without the signature of an end" in why
+    # under pressure control the volume falls again with a negative eigenvalue: a fold
+    monkeypatch.setattr(lim_mod.br, "pressure_states", lambda b, n, step=None: [
+        {"pressure": 0.175, "volume": 1460.0, "converged": True, "lowest": -0.002}])
+    got, solves, why = lim_mod._finer_end(stopped, "fold", 1700.0, "volume")
+    assert got.end == "fold" and solves == 1 and why == ""
+    # a crossing looked for is not confirmed by pressure control; the search's far end
+    # reached is no end either; an end of a branch is taken as it is
+    monkeypatch.setattr(lim_mod.br, "pressure_states", lambda *a, **k: pytest.fail("pressure"))
+    assert lim_mod._finer_end(stopped, "lost stability", 1700.0, "volume")[0] is None
+    reached = _stand_in_branch("reached", "reached", [0.2, 0.19], h=0.2)
+    assert "without an end" in lim_mod._finer_end(reached, "fold", 1700.0, "volume")[2]
+    folded = _stand_in_branch("fold", "fold (test)", [0.2, 0.19], h=0.2)
+    assert lim_mod._finer_end(folded, "fold", 1700.0, "volume") == (folded, 0, "")
+
+
 def test_the_finer_level_never_asks_for_a_value_out_of_range():
     # the finer level's search steps back from the branch's earliest state by doubling
     # widths (and aims four widths past the coarse end): from a small start that was

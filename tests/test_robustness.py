@@ -353,6 +353,29 @@ def test_a_scene_past_the_located_fold_ends_though_a_coarser_branch_went_further
         assert outcomes._past_end(scene.with_volume(volume), end, "volume") is None
 
 
+def test_a_fold_located_at_one_resolution_ends_only_scenes_well_beyond_it():
+    # theta 5 deg, Bo 0.01 (measured): the pendant fold at h = 0.4 lies at 1662, and the
+    # h = 0.2 level is not located (its short branch stopped at a corrector's failure), so
+    # the end's uncertainty is NaN. A drop of V_R 3000 lies 1.8 x beyond it: past the fold;
+    # one within UNLOCATED_MARGIN of it is not claimed
+    from types import SimpleNamespace as NS
+
+    from clam3d.limits import Limit
+
+    branch = NS(values=(1500.0, 1640.0, 1660.0), failed_state=None)
+    end = Limit(1662.0, math.nan, "fold", "volume", 1, "mesh", False, "fold (test)",
+                branch=branch, resolutions=({"edge_length": 0.4, "bracket": (1660.0, 1664.0)},
+                                            {"edge_length": 0.2, "bracket": (1660.0, 1664.0),
+                                             "value": math.nan}))
+    scene = Scene(3000.0, 5.0, bond=0.01, shape="clamshell")
+    got = outcomes._past_end(scene, end, "volume")
+    assert got is not None and got.kind == "ends" and "1662" in got.text
+    for volume in (1700.0, 1662.0 * (1.0 + 0.9 * outcomes.UNLOCATED_MARGIN)):
+        assert outcomes._past_end(scene.with_volume(volume), end, "volume") is None
+    assert outcomes._past_end(scene.with_volume(1662.0 * (1.0 + 1.1 * outcomes.UNLOCATED_MARGIN)),
+                              end, "volume") is not None
+
+
 def test_an_unstable_sagged_barrel_is_followed_from_larger_drops_to_a_stable_one():
     # theta 20 deg, Bo 0.0044, V_R 7 (below the weightless roll-up, 8.12), h = 0.25: the
     # direct solve from the symmetric barrel converges on a barrel sagged upwards, unstable
