@@ -617,10 +617,21 @@ def _in_range(parameter, value, held):
     return max(value, RANGE_FLOOR * held)
 
 
+#: Steps of the finer level's short branch, as fractions of the coarse bracket's width: the
+#: second is taken when the first stopped without an end's signature (_finer_end), so that
+#: enough states lie near the end for it (clam3d.branch.fold_mode needs three). Measured:
+#: theta 50 deg, Bo 0.0044, h = 0.4, from V_R 3068.6 one step (31) reached 3099.9, lowest
+#: eigenvalue 1.75e-3 -> 4.2e-4 (its square extrapolates to zero at 3101.8), and the
+#: corrector failed beyond: two states, no signature, and pressure-controlled states from
+#: there did not converge.
+FINER_STEPS = (1.0, 0.25)
+
+
 def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf):
     """The end on the finer level (meshes subdivided once): a short branch at h / 2 from a
     state behind the coarse end (_finer_start), followed to its own end, which must be an
-    end of a branch (_finer_end). The short branch stops at the deadline. Returns (the _Near
+    end of a branch (_finer_end; followed again at a quarter of the step when it is not,
+    FINER_STEPS). The short branch stops at the deadline. Returns (the _Near
     of that end, "") or (None, why) when no start was found, the branch ran out of time
     before its end, or it stopped without an end's signature (the finer level cannot be
     located: never the coarse state, nor a corrector's stop, passed off as a finer end)."""
@@ -634,15 +645,19 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf
         return None, ("no state at the finer resolution to start from (every start tried "
                       "lies past its end there)")
     far = _in_range(parameter, bad + toward_end * 4.0 * width, bad)
-    fine = br.follow(br.with_value(scene, parameter, origin), parameter, far, start=start,
-                     step=(width / abs(origin)) if br.RELATIVE[parameter] else width,
-                     max_solves=max(4, max_solves - solves),
-                     max_time=max(0.0, deadline - time.perf_counter()))
-    if br.out_of_budget(fine):
-        return None, f"the finer branch ran out of its budget before its end ({fine.reason})"
-    solves += fine.solves - 1
-    fine, spent, why = _finer_end(fine, kind, far, parameter)
-    solves += spent
+    step = (width / abs(origin)) if br.RELATIVE[parameter] else width
+    for share in FINER_STEPS:
+        fine = br.follow(br.with_value(scene, parameter, origin), parameter, far, start=start,
+                         step=share * step, max_solves=max(4, max_solves - solves),
+                         max_time=max(0.0, deadline - time.perf_counter()))
+        if br.out_of_budget(fine):
+            return None, (f"the finer branch ran out of its budget before its end "
+                          f"({fine.reason})")
+        solves += fine.solves - 1
+        fine, spent, why = _finer_end(fine, kind, far, parameter)
+        solves += spent
+        if fine is not None:
+            break
     if fine is None:
         return None, why
     past = fine.bracket[1] if fine.bracket is not None else far

@@ -779,6 +779,40 @@ def test_a_finer_level_that_stops_at_a_corrector_failure_is_not_located(monkeypa
     assert lim_mod._finer_end(folded, "fold", 1700.0, "volume") == (folded, 0, "")
 
 
+def test_a_finer_level_without_an_end_signature_is_followed_again_at_a_smaller_step(
+        monkeypatch):
+    # theta 50 deg, Bo 0.0044, h = 0.4 (measured): one step of the coarse bracket's width
+    # from 3068.6 reached 3099.9 and the corrector failed: two states, no signature; at a
+    # quarter of the step the branch shows the fold (3099.7, its lowest eigenvalue falling
+    # to zero like the square root of the distance)
+    import clam3d.limits as lim_mod
+    from clam3d.mesh import Sizing
+    stopped = _stand_in_branch("failed", "no clamshell converged beyond volume = 3099.86",
+                               [0.1583, 0.1560], h=0.4, volumes=[3068.64, 3099.86])
+    folded = _stand_in_branch("fold", "fold: the branch turns back near volume = 3099.74",
+                              [0.1583, 0.1570, 0.1561, 0.1558], h=0.4,
+                              volumes=[3068.64, 3076.4, 3092.0, 3099.74])
+    steps, branches = [], [stopped, folded]
+
+    def fake_follow(scene, parameter, to, *, start, step, max_solves, max_time):
+        steps.append(step)
+        return branches.pop(0)
+
+    monkeypatch.setattr(lim_mod, "_finer_start", lambda *a: (object(), 3068.64, 1))
+    monkeypatch.setattr(lim_mod.br, "follow", fake_follow)
+    monkeypatch.setattr(lim_mod, "_fold_under_pressure", lambda b, n: (b, n + 4))
+    coarse = {"bracket": (3121.85, 3129.55)}
+    branch = type("B", (), {"sizing": Sizing(0.8, 0.5, 2.0)})()
+    near, why = lim_mod._finer(folded.scene, "volume", "fold", branch, coarse, 100)
+    assert why == "" and near.value == 3099.74 and near.branch is folded
+    width = 0.01 * 3121.85 / 3068.64        # relative steps in volume
+    assert steps == [pytest.approx(width), pytest.approx(0.25 * width)]
+    # neither step shows an end: not located, with the reason
+    branches[:] = [stopped, stopped]
+    near, why = lim_mod._finer(folded.scene, "volume", "fold", branch, coarse, 100)
+    assert near is None and "without the signature of an end" in why
+
+
 def test_the_finer_level_never_asks_for_a_value_out_of_range():
     # the finer level's search steps back from the branch's earliest state by doubling
     # widths (and aims four widths past the coarse end): from a small start that was
