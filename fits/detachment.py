@@ -123,7 +123,15 @@ def _plain_digits(x, digits):
 
 
 def detachment_cell(volume, uncertainty, status, kind, digits=4):
-    """One table cell: "V_R +- uncertainty", or the failure's status (and its kind)."""
+    """One table cell: "V_R +- uncertainty", or the failure's status (and its kind); an end
+    located at one resolution only (not converged, its uncertainty unknown) shows that value
+    with the status, "21883 (fold at one resolution; not converged)", one whose bracket did
+    not close shows its value and uncertainty with the status."""
+    if status != "ok" and np.isfinite(volume) and isinstance(kind, str) and kind != status:
+        if np.isfinite(uncertainty):
+            return (f"{_plain_digits(volume, digits)} ± {_plain_digits(uncertainty, 2)} "
+                    f"({status})")
+        return f"{_plain_digits(volume, digits)} ({kind} at one resolution; {status})"
     if status != "ok" or not np.isfinite(volume):
         return status if not isinstance(kind, str) or kind == status else f"{status} ({kind})"
     if np.isfinite(uncertainty):

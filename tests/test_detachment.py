@@ -53,6 +53,11 @@ def test_table_holds_every_point_with_its_uncertainty_or_failure(tmp_path, fake)
     assert detachment_cell(116789.1, 1167.9, "ok", "fold") == "116789 ± 1168"
     assert detachment_cell(589.67, 5.897, "ok", "fold") == "589.7 ± 5.9"
     assert detachment_cell(math.nan, math.nan, "not converged", "fold") == "not converged (fold)"
+    # the finer level not located (theta 20 deg, Bo 0.001, stop 38): the one level's value
+    assert detachment_cell(21883.1, math.nan, "not converged", "fold") == (
+        "21883 (fold at one resolution; not converged)")
+    assert detachment_cell(math.nan, math.nan, "failed", "failed") == "failed"
+    assert detachment_cell(3000.0, 40.0, "not converged", "fold") == "3000 ± 40 (not converged)"
 
 
 def test_rerun_skips_and_retry_reruns_only_the_failure(tmp_path, fake):
