@@ -693,8 +693,11 @@ def _end_words(end, parameter):
     unit = " deg" if parameter == "contact_angle" else ""
     if end is None:
         return "not located"
-    return (f"{_symbol(parameter)} = {end.value:.6g}{unit} (+- {end.uncertainty:.2g}"
-            f"{unit}, clam3d.limits: {end.kind})")
+    if math.isfinite(end.uncertainty):
+        spread = f"+- {end.uncertainty:.2g}{unit}"
+    else:  # a finer level not located (clam3d.limits._finer_end): no uncertainty to give
+        spread = "one resolution, no uncertainty"
+    return f"{_symbol(parameter)} = {end.value:.6g}{unit} ({spread}, clam3d.limits: {end.kind})"
 
 
 # --- the answer ------------------------------------------------------------------------------

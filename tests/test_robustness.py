@@ -370,6 +370,8 @@ def test_a_fold_located_at_one_resolution_ends_only_scenes_well_beyond_it():
     scene = Scene(3000.0, 5.0, bond=0.01, shape="clamshell")
     got = outcomes._past_end(scene, end, "volume")
     assert got is not None and got.kind == "ends" and "1662" in got.text
+    # the words say the end has no uncertainty, not "+- nan"
+    assert "nan" not in got.text and "one resolution, no uncertainty" in got.text
     for volume in (1700.0, 1662.0 * (1.0 + 0.9 * outcomes.UNLOCATED_MARGIN)):
         assert outcomes._past_end(scene.with_volume(volume), end, "volume") is None
     assert outcomes._past_end(scene.with_volume(1662.0 * (1.0 + 1.1 * outcomes.UNLOCATED_MARGIN)),
