@@ -60,6 +60,12 @@ TAIL_MESHES = 8
 #: Newton steps allowed a corrector: a warm start converges in 3 to 10; one that has not
 #: by then is past an end (near a fold a failing corrector otherwise runs ~55 steps).
 STATE_NEWTON_STEPS = 25
+#: Stalled Newton rounds a corrector may recover from by mesh upkeep: none. A warm start
+#: whose Newton round stalls is past an end (no equilibrium near the predicted state): at
+#: (40 deg, Bo 0.0218) all 20 failing correctors of a detachment point stalled in their first
+#: round and then spent 500 Newton steps (30.8 of its 48.6 s) in upkeep and further rounds,
+#: while none of the 36 converged ones had stalled. The step is halved instead.
+STATE_STALLS = 0
 #: Wall-time budget of one corrector solve [s].
 STATE_TIME = 120.0
 #: KKT residual of the states [gamma / r]: energies move by O(residual^2), eigenvalues by
@@ -558,7 +564,8 @@ def _correct(scene, guess, sizing, calibration, upkeep):
     """Converge a predicted state at the working resolution; its energy error from the start's
     a-posteriori estimate (the same relative error, ``calibration``)."""
     eq = solve_mesh(scene, edge_length=sizing, initial=guess, max_time=STATE_TIME,
-                    tol=STATE_TOL, upkeep=1 if upkeep else 0, max_newton_steps=STATE_NEWTON_STEPS)
+                    tol=STATE_TOL, upkeep=1 if upkeep else 0, max_newton_steps=STATE_NEWTON_STEPS,
+                    stalls=STATE_STALLS)
     if math.isfinite(calibration):
         est = replace(eq.estimates, energy_error=calibration * abs(eq.energy),
                       method=f"single level at the branch's resolution; relative error "

@@ -17,7 +17,7 @@ import barrel
 from . import accuracy as acc
 from .measure import thickness, wetted_length
 from .mesh import Mesh, Sizing, as_sizing, subdivide, upkeep
-from .newton import closed_terms, minimise
+from .newton import MAX_STALLS, closed_terms, minimise
 
 #: No level starts coarser than this at the fiber [r] (8 edges round the fiber) ...
 COARSEST_EDGE_LENGTH = 0.8
@@ -74,6 +74,9 @@ class Plan:
     upkeep_rounds : int or None
         Newton-then-upkeep rounds on the first level (None: FIRST_LEVEL_UPKEEP_ROUNDS; 0 for
         a warm start that is already a healthy mesh near its answer).
+    stalls : int or None
+        Stalled Newton rounds that get upkeep and another round (None: clam3d.newton.MAX_STALLS;
+        0 for a branch's corrector, clam3d.branch.STATE_STALLS).
     """
 
     first: Sizing
@@ -81,6 +84,7 @@ class Plan:
     accuracy: float = None
     adapt: bool = False
     upkeep_rounds: int = None
+    stalls: int = None
 
     @property
     def grade(self):
@@ -226,7 +230,8 @@ def run(mesh, plan_, scene, energy, tol, *, max_gradient_steps, max_newton_steps
                           max_time=max(0.0, deadline - time.perf_counter()),
                           upkeep_rounds=(FIRST_LEVEL_UPKEEP_ROUNDS if plan_.upkeep_rounds is None
                                          else plan_.upkeep_rounds) if first else 0,
-                          callback=callback)
+                          callback=callback,
+                          max_stalls=MAX_STALLS if plan_.stalls is None else plan_.stalls)
         results.append(result)
         mesh = result.mesh
         levels.append(level_record(mesh, energy, result, sizing, time.perf_counter() - t0))
@@ -290,6 +295,7 @@ def _merge(first, second):
     """One Minimum for a level converged in two calls."""
     return replace(second, gradient_steps=first.gradient_steps + second.gradient_steps,
                    newton_steps=first.newton_steps + second.newton_steps,
+                   chord_steps=first.chord_steps + second.chord_steps,
                    newton_residuals=first.newton_residuals + second.newton_residuals,
                    wall_time=first.wall_time + second.wall_time)
 

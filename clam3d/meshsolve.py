@@ -90,7 +90,8 @@ def gravity_side(scene, side=None):
 
 def solve_mesh(scene, edge_length=None, tol=None, *, accuracy=None, grade=None, initial=None,
                refinements=None, max_gradient_steps=10, max_newton_steps=100, max_time=600.0,
-               callback=None, side=None, contact_angles=None, stability=True, upkeep=None):
+               callback=None, side=None, contact_angles=None, stability=True, upkeep=None,
+               stalls=None):
     """Equilibrium shape of a drop on a fiber by 3D surface-energy minimisation.
 
     Parameters
@@ -142,6 +143,9 @@ def solve_mesh(scene, edge_length=None, tol=None, *, accuracy=None, grade=None, 
         Newton-then-upkeep rounds on the first level (default
         clam3d.levels.FIRST_LEVEL_UPKEEP_ROUNDS); 0 for a warm start (a branch's corrector),
         whose mesh is healthy and near its answer: upkeep would only perturb it.
+    stalls : int, optional
+        Stalled Newton rounds given mesh upkeep and another round (default
+        clam3d.newton.MAX_STALLS); 0 for a branch's corrector (clam3d.branch.STATE_STALLS).
 
     Returns
     -------
@@ -180,7 +184,7 @@ def solve_mesh(scene, edge_length=None, tol=None, *, accuracy=None, grade=None, 
     angles, wetting = _wetting(scene, contact_angles)
     energy = Energy(wetting=wetting, bond=scene.bond, gravity=scene.gravity)
     plan = replace(lv.plan(scene, edge_length, accuracy, refinements, grade, initial),
-                   upkeep_rounds=upkeep)
+                   upkeep_rounds=upkeep, stalls=stalls)
     deadline = start + max_time
 
     attempts = []
@@ -236,12 +240,14 @@ class _Totals:
     gradient_steps: int
     newton_steps: int
     newton_residuals: tuple
+    chord_steps: int
 
     @classmethod
     def of(cls, attempts):
         results = [r for a in attempts for r in a.results]
         return cls(sum(r.gradient_steps for r in results), sum(r.newton_steps for r in results),
-                   tuple(x for r in results for x in r.newton_residuals))
+                   tuple(x for r in results for x in r.newton_residuals),
+                   sum(r.chord_steps for r in results))
 
 
 def _equilibrium(scene, energy, attempts, angles, plan, tol, stability, start):
@@ -277,12 +283,13 @@ def _equilibrium(scene, energy, attempts, angles, plan, tol, stability, start):
         contact_loops=ordered_loops(mesh), converged=converged,
         centroid=centroid(mesh), projected_area=projected_area(mesh, scene.gravity, best.sizing.h),
         events=events, contact_angles=angles, residual=result.residual,
-        iterations=totals.gradient_steps + totals.newton_steps,
+        iterations=totals.gradient_steps + totals.newton_steps + totals.chord_steps,
         wall_time=time.perf_counter() - start, method="mesh", reason=reason,
         estimates=estimates, stability=record, scene=scene,
         solver=SolverRecord(gradient_steps=totals.gradient_steps,
                             newton_steps=totals.newton_steps,
                             newton_residuals=totals.newton_residuals,
+                            chord_steps=totals.chord_steps,
                             edge_length=best.sizing.h, grade=best.sizing.grade, tol=tol,
                             levels=levels, sizing=best.sizing))
 

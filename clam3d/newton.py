@@ -19,6 +19,13 @@ or the merit E + (|p| + 1)|V - V0| decreases. A stalled round gets mesh upkeep a
 Since a frozen frame leaves a small tangential gradient behind, convergence is confirmed in a
 fresh frame (MAX_REFRAMES).
 
+Reused factorisations. Close to the solution (residual below CHORD_BELOW) the Hessian hardly
+moves from one step to the next, nor across a fresh frame, so a step is first tried with the
+last LU of the same mesh (a chord step: one gradient and two solves instead of a Hessian and
+its LU). It is kept only if it folds nothing and cuts the residual CHORD_GAIN-fold; otherwise
+the Hessian is assembled and factorised afresh from the same state. The fixed point is the same
+KKT system, so the states and their tolerance are unchanged; only the cost of reaching them is.
+
 Closure of the volume. The flux formula V = integral over LV of x n_x dA (clam3d.energy) is
 exact for a surface closed by the fiber wall, but the mesh's contact edges are chords while the
 wetted patch's boundary runs along the cylinder (straight in (x, phi)): each contact edge leaves
@@ -71,6 +78,10 @@ MAX_REFRAMES = 10
 REFRAME_AT = 1e-6
 # Above this residual the frame follows the mesh every Newton step.
 REFRAME_ABOVE = 1e-3
+# Below this residual a step first reuses the last factorisation of the same mesh (chord step),
+# kept only if it cuts the residual at least CHORD_GAIN-fold (a fresh Newton step otherwise).
+CHORD_BELOW = 1e-4
+CHORD_GAIN = 0.1
 
 
 @dataclass(frozen=True)
@@ -86,11 +97,14 @@ class Minimum:
     residual : float
         Final KKT residual (see module docstring) [gamma / r].
     gradient_steps, newton_steps : int
+        Projected-gradient steps; Newton steps with a freshly factorised Hessian.
     newton_residuals : tuple of float
-        Residual after each Newton step, in order.
+        Residual after each Newton or chord step, in order.
     reason : str
         Why it stopped.
     wall_time : float [s]
+    chord_steps : int
+        Steps taken with a reused factorisation (module docstring).
     """
 
     mesh: Mesh
@@ -102,6 +116,7 @@ class Minimum:
     newton_residuals: tuple
     reason: str
     wall_time: float
+    chord_steps: int = 0
 
 
 @dataclass
@@ -110,8 +125,12 @@ class _State:
     pressure: float
     gradient_steps: int = 0
     newton_steps: int = 0
+    chord_steps: int = 0
     residuals: list = field(default_factory=list)
     callback: object = None
+    # (faces array, LU) of the last factorised Hessian: reused while the mesh's faces are the
+    # same object (displace keeps them; upkeep builds new ones)
+    factored: tuple = None
 
     def report(self, stage, residual):
         if self.callback is not None:
@@ -530,7 +549,8 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
     The frame is frozen (exact Newton, quadratic convergence) once the residual is below
     REFRAME_ABOVE; farther out it is refreshed every step so the steps follow the surface.
     A step is capped at STEP_CAP edge lengths and halved until it folds no face and lowers
-    either the residual or the merit E + (|p| + 1)|V - V0|.
+    either the residual or the merit E + (|p| + 1)|V - V0|. Below CHORD_BELOW a step with the
+    last factorisation is tried first (module docstring).
     """
     dirs, conormal, areas = frame(state.mesh)
     res, g, b, grad3, terms = _residual(state.mesh, energy, volume, state.pressure, dirs,
@@ -547,54 +567,84 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
             dirs, conormal, areas = frame(state.mesh)
             res, g, b, grad3, terms = _residual(state.mesh, energy, volume, state.pressure,
                                                 dirs, conormal, areas)
-        h = reduced_hessian(state.mesh, energy, state.pressure, dirs, conormal, grad3)
-        try:
-            lu = factor(h)
-        except RuntimeError:
-            return res, "singular Hessian"
-        z = lu.solve(-g)
-        if volume is None:  # pressure control: H dt = -g
-            dp, dt = 0.0, z
-        else:
-            y = lu.solve(b)
-            dv = volume - terms["volume"]
-            # H dt - b dp = -g, b.dt = dv  ->  dt = z + dp y, dp = (dv - b.z) / (b.y)
-            dp = (dv - b @ z) / (b @ y)
-            dt = z + dp * y
-        if not np.all(np.isfinite(dt)):
-            return res, "non-finite Newton step"
-        scale = _step_scale(dt, as_sizing(edge_length), state.mesh)
-        weight = abs(state.pressure) + 1.0
-        merit = None if volume is None else _merit(terms, volume, weight)
-        accepted = False
-        before = _fold_reference(state.mesh)
-        for _ in range(MAX_HALVINGS):
-            trial = displace(state.mesh, dirs, conormal, scale * dt)
-            if not _folds(state.mesh, trial, before):
-                p_new = state.pressure + scale * dp
-                r_new, g_new, b_new, g3_new, t_new = _residual(trial, energy, volume, p_new,
-                                                               dirs, conormal, areas)
-                # under pressure control the state sought is a saddle of E - p V, which
-                # no merit function descends to: the residual alone decides
-                if np.isfinite(r_new) and (r_new < res or (
-                        volume is not None and _merit(t_new, volume, weight) < merit)):
-                    accepted = True
-                    break
-            scale *= 0.5
-        if not accepted:
-            return res, "stalled"
-        state.mesh, state.pressure = trial, p_new
-        res, g, b, grad3, terms = r_new, g_new, b_new, g3_new, t_new
-        state.newton_steps += 1
+        lu = _reusable(state, res)
+        if lu is not None:
+            step = _try_step(state, energy, volume, lu, (dirs, conormal, areas), g, b, terms,
+                             edge_length, res, chord=True)
+            if step is not None:
+                state.chord_steps += 1
+        if lu is None or step is None:
+            h = reduced_hessian(state.mesh, energy, state.pressure, dirs, conormal, grad3)
+            try:
+                lu = factor(h)
+            except RuntimeError:
+                return res, "singular Hessian"
+            state.factored = (state.mesh.faces, lu)
+            step = _try_step(state, energy, volume, lu, (dirs, conormal, areas), g, b, terms,
+                             edge_length, res, chord=False)
+            if isinstance(step, str):
+                return res, step
+            if step is None:
+                return res, "stalled"
+            state.newton_steps += 1
+        state.mesh, state.pressure = step[0], step[1]
+        res, g, b, grad3, terms = step[2]
         state.residuals.append(float(res))
         state.report("newton", res)
         history.append(res)
     return res, "converged"
 
 
+def _reusable(state, res):
+    """The last LU, when the residual is below CHORD_BELOW and the mesh's faces are its own."""
+    if res > CHORD_BELOW or state.factored is None:
+        return None
+    faces, lu = state.factored
+    return lu if faces is state.mesh.faces else None
+
+
+def _try_step(state, energy, volume, lu, framing, g, b, terms, edge_length, res, chord):
+    """One step solved with ``lu``: (mesh, pressure, residual terms) when accepted, None when
+    not (a chord step must cut the residual CHORD_GAIN-fold at full length; a Newton step is
+    halved up to MAX_HALVINGS times), or a failure's status."""
+    dirs, conormal, areas = framing
+    z = lu.solve(-g)
+    if volume is None:  # pressure control: H dt = -g
+        dp, dt = 0.0, z
+    else:
+        y = lu.solve(b)
+        dv = volume - terms["volume"]
+        # H dt - b dp = -g, b.dt = dv  ->  dt = z + dp y, dp = (dv - b.z) / (b.y)
+        dp = (dv - b @ z) / (b @ y)
+        dt = z + dp * y
+    if not np.all(np.isfinite(dt)):
+        return None if chord else "non-finite Newton step"
+    scale = _step_scale(dt, as_sizing(edge_length), state.mesh)
+    weight = abs(state.pressure) + 1.0
+    merit = None if volume is None else _merit(terms, volume, weight)
+    before = _fold_reference(state.mesh)
+    for _ in range(1 if chord else MAX_HALVINGS):
+        trial = displace(state.mesh, dirs, conormal, scale * dt)
+        if not _folds(state.mesh, trial, before):
+            p_new = state.pressure + scale * dp
+            after = _residual(trial, energy, volume, p_new, dirs, conormal, areas)
+            r_new = after[0]
+            if chord:
+                if np.isfinite(r_new) and r_new <= CHORD_GAIN * res:
+                    return trial, p_new, after
+                return None
+            # under pressure control the state sought is a saddle of E - p V, which
+            # no merit function descends to: the residual alone decides
+            if np.isfinite(r_new) and (r_new < res or (
+                    volume is not None and _merit(after[4], volume, weight) < merit)):
+                return trial, p_new, after
+        scale *= 0.5
+    return None
+
+
 def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=10,
              max_newton_steps=100, max_time=600.0, upkeep_rounds=UPKEEP_ROUNDS, callback=None,
-             pressure=None):
+             pressure=None, max_stalls=MAX_STALLS):
     """Minimise E at fixed volume from a starting mesh (or, with ``volume=None``, find a
     stationary point of E - p V at a fixed pressure).
 
@@ -619,6 +669,9 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
         Wall-time budget [s].
     upkeep_rounds : int
         Newton rounds to ROUND_TOL each followed by mesh upkeep, before the final convergence.
+    max_stalls : int
+        Stalled rounds that get mesh upkeep and another round (default MAX_STALLS); 0 ends the
+        minimisation at the first stall (reason "stalled").
     callback : callable, optional
         Called as callback(stage, mesh, residual) after every accepted change of the mesh;
         stage is "gradient", "newton" or "upkeep" (residual NaN: not evaluated).
@@ -639,7 +692,7 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
     if state.gradient_steps == 0 and volume is not None:
         dirs, conormal, areas = frame(state.mesh)
         state.pressure = _best_pressure(state.mesh, energy, dirs, conormal, areas)
-    upkeep_left, stalls_left, reframes_left = upkeep_rounds, MAX_STALLS, MAX_REFRAMES
+    upkeep_left, stalls_left, reframes_left = upkeep_rounds, max_stalls, MAX_REFRAMES
     early_reframe = True
     while True:
         if upkeep_left > 0:
@@ -676,4 +729,5 @@ def minimise(mesh, energy, volume, *, edge_length, tol=1e-9, max_gradient_steps=
     return Minimum(mesh=state.mesh, pressure=float(state.pressure), converged=converged,
                    residual=float(res), gradient_steps=state.gradient_steps,
                    newton_steps=state.newton_steps, newton_residuals=tuple(state.residuals),
-                   reason=status, wall_time=time.perf_counter() - start)
+                   reason=status, wall_time=time.perf_counter() - start,
+                   chord_steps=state.chord_steps)

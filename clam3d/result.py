@@ -119,8 +119,11 @@ class SolverRecord:
     Attributes
     ----------
     gradient_steps, newton_steps : int
+        Projected-gradient steps; Newton steps with a freshly factorised Hessian.
+    chord_steps : int
+        Steps with a reused factorisation (clam3d.newton: close to the solution).
     newton_residuals : tuple of float
-        KKT residual after each Newton step [gamma / r].
+        KKT residual after each Newton or chord step [gamma / r].
     edge_length : float or None
         Edge length at the fiber of the finest level [r].
     grade : float
@@ -137,6 +140,7 @@ class SolverRecord:
     newton_steps: int = 0
     newton_residuals: tuple = ()
     edge_length: float = None
+    chord_steps: int = 0
     grade: float = 0.0
     tol: float = None
     levels: tuple = ()
@@ -286,6 +290,7 @@ class Equilibrium:
                               "left out of the eigenvalues.")
     gradient_steps = property(lambda self: self.solver.gradient_steps)
     newton_steps = property(lambda self: self.solver.newton_steps)
+    chord_steps = property(lambda self: self.solver.chord_steps)
     newton_residuals = property(lambda self: self.solver.newton_residuals)
     edge_length = property(lambda self: self.solver.edge_length,
                            doc="Edge length at the fiber of the finest mesh level [r].")

@@ -54,8 +54,8 @@ def test_solve_default_is_complete_and_accurate():
     error = abs(eq.energy - exact.energy)
     assert error <= 1e-3 * exact.energy
     assert error / 3.0 <= eq.energy_error <= 3.0 * error
-    assert eq.iterations == eq.gradient_steps + eq.newton_steps
-    assert eq.wall_time > 0 and len(eq.newton_residuals) == eq.newton_steps
+    assert eq.iterations == eq.gradient_steps + eq.newton_steps + eq.chord_steps
+    assert eq.wall_time > 0 and len(eq.newton_residuals) == eq.newton_steps + eq.chord_steps
     for name in ("energy", "pressure", "volume", "area_lv", "area_sl", "length", "thickness",
                  "residual", "energy_error", "pressure_error", "length_error",
                  "thickness_error"):
