@@ -30,7 +30,7 @@ from .locate import fold_from_eigenvalues
 from .measure import upper_film
 from .mesh import Mesh
 from .meshsolve import gravity_side, solve_mesh
-from .newton import displace, factor, frame, reduced_gradient, reduced_hessian
+from .newton import MAX_STALLS, displace, factor, frame, reduced_gradient, reduced_hessian
 from .scene import Scene
 from .stability import stability_frame
 
@@ -43,7 +43,7 @@ ENDS = ("reached", "lost stability", "fold", "topological change", "failed")
 FIRST_STEP = {"volume": 0.1, "contact_angle": 2.0, "bond": 0.2}
 #: Volume and Bond number are stepped in proportion to their value: relative steps.
 RELATIVE = {"volume": True, "contact_angle": False, "bond": True}
-#: Step control: grow after an easy state (at most EASY_STEPS Newton steps), halve after a
+#: Step control: grow after an easy state (at most EASY_STEPS Newton or chord steps), halve after a
 #: failure, stop below MIN_STEP_FRACTION of the first step.
 GROW = 1.5
 EASY_STEPS = 6
@@ -64,8 +64,15 @@ STATE_NEWTON_STEPS = 25
 #: whose Newton round stalls is past an end (no equilibrium near the predicted state): at
 #: (40 deg, Bo 0.0218) all 20 failing correctors of a detachment point stalled in their first
 #: round and then spent 500 Newton steps (30.8 of its 48.6 s) in upkeep and further rounds,
-#: while none of the 36 converged ones had stalled. The step is halved instead.
+#: while none of the 36 converged ones had stalled. The step is halved instead. Not below
+#: EVERY_STATE_BELOW (corrector_stalls), where the liquid's wedge is thin and upkeep is what
+#: lets a stalled corrector go on: at (5 deg, Bo 0.1) with no stalls the h = 0.26 branch ended
+#: at V_R 87.5 (contact line crept) where with them it reaches the fold at 111.
 STATE_STALLS = 0
+#: The same for a pressure-controlled state past a fold (pressure_states): one. Of its
+#: states at three detachment points, the two that converged after a stall needed one; the
+#: five that failed went through all MAX_STALLS (about 50 Newton steps each).
+PRESSURE_STALLS = 1
 #: Wall-time budget of one corrector solve [s].
 STATE_TIME = 120.0
 #: KKT residual of the states [gamma / r]: energies move by O(residual^2), eigenvalues by
@@ -480,7 +487,7 @@ class _Walk:
         verdict = _judge(scene, self.current, eq)
         if verdict == "ok":
             self._accept(target, eq, callback)
-            if eq.newton_steps <= EASY_STEPS and abs(taken) >= 0.999 * abs(delta):
+            if eq.newton_steps + eq.chord_steps <= EASY_STEPS and abs(taken) >= 0.999 * abs(delta):
                 self.size *= GROW
             return ("reached", f"{parameter} reached {self.to:g}", None, None) \
                 if target == self.to else None
@@ -560,12 +567,21 @@ class _Walk:
 JUMP_RATIO = 4.0
 
 
+def corrector_stalls(contact_angle, stalls=STATE_STALLS):
+    """Stalled rounds a corrector at this contact angle [deg] may recover from: ``stalls``
+    (STATE_STALLS, or PRESSURE_STALLS under pressure control), but below EVERY_STATE_BELOW
+    clam3d.newton.MAX_STALLS."""
+    if min(contact_angle, 180.0 - contact_angle) < EVERY_STATE_BELOW:
+        return MAX_STALLS
+    return stalls
+
+
 def _correct(scene, guess, sizing, calibration, upkeep):
     """Converge a predicted state at the working resolution; its energy error from the start's
     a-posteriori estimate (the same relative error, ``calibration``)."""
     eq = solve_mesh(scene, edge_length=sizing, initial=guess, max_time=STATE_TIME,
                     tol=STATE_TOL, upkeep=1 if upkeep else 0, max_newton_steps=STATE_NEWTON_STEPS,
-                    stalls=STATE_STALLS)
+                    stalls=corrector_stalls(scene.contact_angle))
     if math.isfinite(calibration):
         est = replace(eq.estimates, energy_error=calibration * abs(eq.energy),
                       method=f"single level at the branch's resolution; relative error "
@@ -698,7 +714,8 @@ def pressure_states(branch, count=4, step=None):
     for _ in range(count):
         p += p_step
         res = minimise(mesh, energy, None, pressure=p, edge_length=branch.sizing, tol=1e-7,
-                       max_newton_steps=60, upkeep_rounds=0, max_time=STATE_TIME)
+                       max_newton_steps=60, upkeep_rounds=0, max_time=STATE_TIME,
+                       max_stalls=corrector_stalls(branch.scene.contact_angle, PRESSURE_STALLS))
         terms = closed_terms(res.mesh, energy)
         row = {"pressure": p, "volume": float(terms["volume"]),
                "energy": float(terms["energy"]), "converged": res.converged,

@@ -802,7 +802,8 @@ def _solve_at(scene, parameter, value, state, mesh, sizing):
     if abs(taken - (value - br.value_of(state.scene, parameter))) > 1e-12 * max(1.0, abs(value)):
         guess = mesh  # the predictor had to shorten the step: start from the state itself
     eq = solve_mesh(target, edge_length=sizing, initial=guess, tol=br.STATE_TOL, upkeep=0,
-                    max_newton_steps=br.STATE_NEWTON_STEPS, stalls=br.STATE_STALLS,
+                    max_newton_steps=br.STATE_NEWTON_STEPS,
+                    stalls=br.corrector_stalls(target.contact_angle),
                     max_time=br.STATE_TIME)
     new_mesh = Mesh.from_faces(eq.vertices, eq.faces) if eq.vertices is not None else None
     return eq, new_mesh

@@ -72,7 +72,7 @@ def _stand_in_walk(monkeypatch, converged, scene, **state):
     def correct(scene, guess, sizing, calibration, upkeep):
         tries.append(upkeep)
         return SimpleNamespace(converged=converged(tries), events=(), morphology="clamshell",
-                               eigenvalues=(0.1,), newton_steps=10, vertices=None,
+                               eigenvalues=(0.1,), newton_steps=10, chord_steps=0, vertices=None,
                                faces=None, reason="stand-in")
 
     monkeypatch.setattr(branch, "_correct", correct)

@@ -118,3 +118,70 @@ def test_closed_volume_and_gravity_follow_a_translation_exactly():
     # area; a revolved barrel's two loops cancel)
     shifted = clamshell.with_vertices(clamshell.vertices + [2.5, 0.0, 0.0])
     assert abs(energy.terms(shifted)["volume"] - energy.terms(clamshell)["volume"]) > 1e-4
+
+
+def _jiggled_barrel_minimum(monkeypatch, chord_below):
+    """Minimise a jiggled (60, 35 deg) barrel mesh with chord steps from ``chord_below`` on
+    (0: none); returns (Minimum, factorisations)."""
+    import clam3d.newton as nw
+    exact = barrel.from_volume(60.0, 35.0)
+    mesh = revolve(*exact.profile(400), 0.7)
+    dirs, conormal, _ = frame(mesh)
+    mesh = displace(mesh, dirs, conormal, 0.02 * np.random.default_rng(5).standard_normal(
+        len(mesh.vertices)))
+    energy = Energy(wetting=(np.cos(np.radians(35.0)),) * 2, bond=0.0)
+    count = {"lu": 0}
+    real = nw.factor
+
+    def counted(matrix):
+        count["lu"] += 1
+        return real(matrix)
+
+    monkeypatch.setattr(nw, "factor", counted)
+    monkeypatch.setattr(nw, "CHORD_BELOW", chord_below)
+    res = nw.minimise(mesh, energy, 60.0, edge_length=0.7, tol=1e-9)
+    return res, count["lu"]
+
+
+def test_chord_steps_reach_the_same_state_with_fewer_factorisations(monkeypatch):
+    # the reused LU only changes how the KKT point is reached: the same upkeep decisions are
+    # taken (chord steps start below ROUND_TOL), so the state agrees to the tolerance
+    plain, lus_plain = _jiggled_barrel_minimum(monkeypatch, 0.0)
+    chord, lus_chord = _jiggled_barrel_minimum(monkeypatch, 1e-4)
+    assert plain.converged and chord.converged
+    assert plain.chord_steps == 0 and chord.chord_steps > 0
+    assert lus_chord < lus_plain
+    assert len(chord.newton_residuals) == chord.newton_steps + chord.chord_steps
+    e_plain = closed_terms(plain.mesh, Energy(wetting=(np.cos(np.radians(35.0)),) * 2))
+    e_chord = closed_terms(chord.mesh, Energy(wetting=(np.cos(np.radians(35.0)),) * 2))
+    assert e_chord["energy"] == pytest.approx(e_plain["energy"], rel=1e-9)
+    assert chord.pressure == pytest.approx(plain.pressure, rel=1e-6)
+
+
+@pytest.mark.parametrize("max_stalls", [0, 2])
+def test_a_stalled_round_gets_upkeep_only_max_stalls_times(monkeypatch, max_stalls):
+    import clam3d.newton as nw
+    rounds = []
+
+    def stalling(state, *args):
+        rounds.append(1)
+        return 1.0, "stalled"
+
+    monkeypatch.setattr(nw, "_newton_round", stalling)
+    monkeypatch.setattr(nw, "upkeep", lambda mesh, edge_length: mesh)
+    exact = barrel.from_volume(60.0, 35.0)
+    mesh = revolve(*exact.profile(200), 1.0)
+    res = nw.minimise(mesh, Energy(wetting=(np.cos(np.radians(35.0)),) * 2), 60.0,
+                      edge_length=1.0, max_gradient_steps=0, max_stalls=max_stalls)
+    assert not res.converged and res.reason == "stalled"
+    assert len(rounds) == 1 + max_stalls
+
+
+def test_a_corrector_recovers_from_stalls_only_at_small_contact_angles():
+    from clam3d.branch import (EVERY_STATE_BELOW, PRESSURE_STALLS, STATE_STALLS,
+                               corrector_stalls)
+    from clam3d.newton import MAX_STALLS
+    assert corrector_stalls(40.0) == STATE_STALLS == 0
+    assert corrector_stalls(40.0, PRESSURE_STALLS) == PRESSURE_STALLS
+    for theta in (5.0, EVERY_STATE_BELOW - 0.5, 180.0 - EVERY_STATE_BELOW + 0.5):
+        assert corrector_stalls(theta) == MAX_STALLS
