@@ -69,10 +69,11 @@ STATE_NEWTON_STEPS = 25
 #: lets a stalled corrector go on: at (5 deg, Bo 0.1) with no stalls the h = 0.26 branch ended
 #: at V_R 87.5 (contact line crept) where with them it reaches the fold at 111.
 STATE_STALLS = 0
-#: The same for a pressure-controlled state past a fold (pressure_states): one. Of its
-#: states at three detachment points, the two that converged after a stall needed one; the
-#: five that failed went through all MAX_STALLS (about 50 Newton steps each).
-PRESSURE_STALLS = 1
+#: The same for a pressure-controlled state past a fold (pressure_states): all of
+#: clam3d.newton's MAX_STALLS. They are the evidence of a fold, and with one the fold at
+#: (50 deg, Bo 0.0218) went unconfirmed at h = 0.4 and (20 deg, 0.0044) at h = 0.8, for a
+#: saving of a few seconds a point.
+PRESSURE_STALLS = MAX_STALLS
 #: Wall-time budget of one corrector solve [s].
 STATE_TIME = 120.0
 #: KKT residual of the states [gamma / r]: energies move by O(residual^2), eigenvalues by
@@ -569,8 +570,7 @@ JUMP_RATIO = 4.0
 
 def corrector_stalls(contact_angle, stalls=STATE_STALLS):
     """Stalled rounds a corrector at this contact angle [deg] may recover from: ``stalls``
-    (STATE_STALLS, or PRESSURE_STALLS under pressure control), but below EVERY_STATE_BELOW
-    clam3d.newton.MAX_STALLS."""
+    (default STATE_STALLS), but below EVERY_STATE_BELOW clam3d.newton.MAX_STALLS."""
     if min(contact_angle, 180.0 - contact_angle) < EVERY_STATE_BELOW:
         return MAX_STALLS
     return stalls
@@ -715,7 +715,7 @@ def pressure_states(branch, count=4, step=None):
         p += p_step
         res = minimise(mesh, energy, None, pressure=p, edge_length=branch.sizing, tol=1e-7,
                        max_newton_steps=60, upkeep_rounds=0, max_time=STATE_TIME,
-                       max_stalls=corrector_stalls(branch.scene.contact_angle, PRESSURE_STALLS))
+                       max_stalls=PRESSURE_STALLS)
         terms = closed_terms(res.mesh, energy)
         row = {"pressure": p, "volume": float(terms["volume"]),
                "energy": float(terms["energy"]), "converged": res.converged,

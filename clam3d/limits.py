@@ -713,14 +713,21 @@ def _finer_end(fine, kind, far, parameter):
     theta 5 deg, Bo 0.01, the pendant fold at h = 0.4 (1662, with the square-root
     signature); at h = 0.2 the short branch stopped at 1473.8 (the contact line crept), where
     pressure-controlled states go on growing in volume with every eigenvalue positive, and
-    that stop had been located as the finer fold (1411 +- 63, biased low)."""
+    that stop had been located as the finer fold (1411 +- 63, biased low). A crossing looked
+    for on a branch in volume is confirmed the same way: there a fold and a loss of stability
+    are the same zero of the lowest volume-constrained eigenvalue, the coarse level seeing a
+    crossing when its corrector lands on the unstable side of the turn. Measured: theta 50 deg,
+    Bo 0.0218, the coarse end a crossing at V_R 475.48 (lowest -8.9e-5), the h = 0.4 branch
+    stopping at 475.43 (stalled), confirmed a fold under pressure control: 475.94 +- 0.51,
+    the stored fold 475.92 +- 0.55; without it the finer level was not located."""
     if fine.end == "reached":
         return None, 0, (f"the finer branch reached {br.SYMBOLS[parameter]} = {far:.6g}, four "
                          f"coarse brackets past the coarse end, without an end")
     if fine.end != "failed":
         return fine, 0, ""
     solves = 0
-    if kind == "fold" and _corrector_failed(fine):
+    crossing_in_volume = kind == "lost stability" and parameter == "volume"
+    if (kind == "fold" or crossing_in_volume) and _corrector_failed(fine):
         fine, solves = _fold_under_pressure(fine, 0)
         if fine.end == "fold":
             return fine, solves, ""

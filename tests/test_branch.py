@@ -769,10 +769,14 @@ def test_a_finer_level_that_stops_at_a_corrector_failure_is_not_located(monkeypa
         {"pressure": 0.175, "volume": 1460.0, "converged": True, "lowest": -0.002}])
     got, solves, why = lim_mod._finer_end(stopped, "fold", 1700.0, "volume")
     assert got.end == "fold" and solves == 1 and why == ""
-    # a crossing looked for is not confirmed by pressure control; the search's far end
-    # reached is no end either; an end of a branch is taken as it is
+    # a crossing looked for on a branch in volume is the same zero eigenvalue: the fold
+    # confirmed under pressure control counts (theta 50 deg, Bo 0.0218, measured)
+    got, solves, why = lim_mod._finer_end(stopped, "lost stability", 1700.0, "volume")
+    assert got.end == "fold" and solves == 1 and why == ""
+    # in another parameter pressure control is not tried; the search's far end reached is
+    # no end either; an end of a branch is taken as it is
     monkeypatch.setattr(lim_mod.br, "pressure_states", lambda *a, **k: pytest.fail("pressure"))
-    assert lim_mod._finer_end(stopped, "lost stability", 1700.0, "volume")[0] is None
+    assert lim_mod._finer_end(stopped, "lost stability", 1700.0, "contact_angle")[0] is None
     reached = _stand_in_branch("reached", "reached", [0.2, 0.19], h=0.2)
     assert "without an end" in lim_mod._finer_end(reached, "fold", 1700.0, "volume")[2]
     folded = _stand_in_branch("fold", "fold (test)", [0.2, 0.19], h=0.2)

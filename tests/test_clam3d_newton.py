@@ -182,6 +182,6 @@ def test_a_corrector_recovers_from_stalls_only_at_small_contact_angles():
                                corrector_stalls)
     from clam3d.newton import MAX_STALLS
     assert corrector_stalls(40.0) == STATE_STALLS == 0
-    assert corrector_stalls(40.0, PRESSURE_STALLS) == PRESSURE_STALLS
+    assert corrector_stalls(40.0, 3) == 3 and PRESSURE_STALLS == MAX_STALLS
     for theta in (5.0, EVERY_STATE_BELOW - 0.5, 180.0 - EVERY_STATE_BELOW + 0.5):
         assert corrector_stalls(theta) == MAX_STALLS
