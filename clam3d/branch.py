@@ -64,7 +64,10 @@ STATE_NEWTON_STEPS = 25
 #: whose Newton round stalls is past an end (no equilibrium near the predicted state): at
 #: (40 deg, Bo 0.0218) all 20 failing correctors of a detachment point stalled in their first
 #: round and then spent 500 Newton steps (30.8 of its 48.6 s) in upkeep and further rounds,
-#: while none of the 36 converged ones had stalled. The step is halved instead. Not below
+#: while none of the 36 converged ones had stalled. The step is halved instead, and the
+#: smallest step is tried once more with every recovery (_Walk.patient) before the branch
+#: ends: at (80 deg, Bo 0.0044) without that last try the pendant branch failed early and the
+#: point fell back on the barrel route (V_R 6258, not converged; the fold is at 2003). Not below
 #: EVERY_STATE_BELOW (corrector_stalls), where the liquid's wedge is thin and upkeep is what
 #: lets a stalled corrector go on: at (5 deg, Bo 0.1) with no stalls the h = 0.26 branch ended
 #: at V_R 87.5 (contact line crept) where with them it reaches the fold at 111.
@@ -467,6 +470,7 @@ class _Walk:
         self.films = [film_of(scene, start)]
         self.tail = [(self.value, start, self.mesh)]
         self.solves, self.retrying = 1, False
+        self.patient = False  # the last try of a step: its corrector recovers from stalls
 
     def step(self, callback=None):
         """One step; returns None to go on, or (end, reason, bracket, failed state)."""
@@ -483,7 +487,7 @@ class _Walk:
         strict = self._every_state(target)
         upkeep = strict or (len(self.states) % UPKEEP_EVERY == 0 and not self.retrying)
         eq = _correct(with_value(scene, parameter, target), guess, self.sizing,
-                      self.calibration, upkeep)
+                      self.calibration, upkeep, patient=self.patient)
         self.solves += 1
         verdict = _judge(scene, self.current, eq)
         if verdict == "ok":
@@ -496,6 +500,15 @@ class _Walk:
             # try the smaller step: a crossing that remains on it is taken
             self.retrying = True
             return None
+        if verdict == "topological change" and self._halve(taken):
+            # a corrector past a fold may land on another shape, so a change is taken only
+            # where it remains at the smallest step. Measured: theta 80 deg, Bo 0.0044, the
+            # pendant clamshell at h = 0.8 stepped from V_R 2064.4 to 2114, past its fold
+            # (~2067), and converged there on a drop whose contact line closed round the
+            # fiber; the detachment, taking that for a closure, went on by the barrel route
+            # (V_R 6258, not converged, where the fold is at 2003)
+            self.retrying = True
+            return None
         if verdict in ("lost stability", "topological change"):
             return (verdict, _end_reason(verdict, parameter, value, target, eq),
                     (value, target), eq)
@@ -505,6 +518,10 @@ class _Walk:
             return None
         # the corrector failed
         if self._halve(taken):
+            return None
+        if not self.patient:
+            # the smallest step once more, its corrector recovering from stalls (STATE_STALLS)
+            self.patient = True
             return None
         end, bracket, k = _no_solution(self.states, self.values, parameter, value, target)
         reason = (f"no {scene.shape} converged beyond {parameter} = {value:.6g} "
@@ -552,7 +569,7 @@ class _Walk:
         return -after > before
 
     def _accept(self, target, eq, callback):
-        self.retrying = False
+        self.retrying = self.patient = False
         self.mesh = Mesh.from_faces(eq.vertices, eq.faces)
         self.tail = (self.tail + [(target, eq, self.mesh)])[-TAIL_MESHES:]
         self.states.append(_keep(eq, self.keep_meshes))
@@ -576,12 +593,14 @@ def corrector_stalls(contact_angle, stalls=STATE_STALLS):
     return stalls
 
 
-def _correct(scene, guess, sizing, calibration, upkeep):
+def _correct(scene, guess, sizing, calibration, upkeep, patient=False):
     """Converge a predicted state at the working resolution; its energy error from the start's
-    a-posteriori estimate (the same relative error, ``calibration``)."""
+    a-posteriori estimate (the same relative error, ``calibration``). ``patient``: recover
+    from stalls (clam3d.newton.MAX_STALLS) whatever the contact angle."""
+    stalls = MAX_STALLS if patient else corrector_stalls(scene.contact_angle)
     eq = solve_mesh(scene, edge_length=sizing, initial=guess, max_time=STATE_TIME,
                     tol=STATE_TOL, upkeep=1 if upkeep else 0, max_newton_steps=STATE_NEWTON_STEPS,
-                    stalls=corrector_stalls(scene.contact_angle))
+                    stalls=stalls)
     if math.isfinite(calibration):
         est = replace(eq.estimates, energy_error=calibration * abs(eq.energy),
                       method=f"single level at the branch's resolution; relative error "

@@ -69,7 +69,7 @@ def _stand_in_walk(monkeypatch, converged, scene, **state):
     import clam3d.branch as branch
     tries = []
 
-    def correct(scene, guess, sizing, calibration, upkeep):
+    def correct(scene, guess, sizing, calibration, upkeep, patient=False):
         tries.append(upkeep)
         return SimpleNamespace(converged=converged(tries), events=(), morphology="clamshell",
                                eigenvalues=(0.1,), newton_steps=10, chord_steps=0, vertices=None,
@@ -85,7 +85,8 @@ def _stand_in_walk(monkeypatch, converged, scene, **state):
     walk = object.__new__(branch._Walk)
     walk.__dict__.update(scene=scene, parameter="volume", to=200.0, first=0.1,
                          keep_meshes=True, direction=1.0, sizing=None, calibration=math.nan,
-                         mesh=None, current=start, tail=[], solves=1, retrying=False)
+                         mesh=None, current=start, tail=[], solves=1, retrying=False,
+                         patient=False)
     walk.__dict__.update(state)
     walk.states = [start] * len(walk.values)
     walk.films = [math.nan] * len(walk.values)
@@ -103,11 +104,44 @@ def test_a_step_that_fails_with_upkeep_is_tried_again_without_it(monkeypatch):
     assert walk.step() is None and tries == [True]
     assert walk.step() is None and tries == [True, False]
     assert walk.values[-1] > 100.0 and len(walk.states) == 5
-    # not in Bo (RETRY_WITHOUT_UPKEEP): there the step is halved, here below its minimum
+    # not in Bo (RETRY_WITHOUT_UPKEEP): there the step is halved, here below its minimum, so
+    # it is tried once more, patiently (clam3d.branch.STATE_STALLS) and as a retry without
+    # upkeep, which this stand-in converges
     walk.__dict__.update(parameter="bond", to=0.01, value=0.001, size=0.2 / 60.0,
                          first=0.2, states=[start] * 4, values=[7e-4, 8e-4, 9e-4, 1e-3],
                          retrying=False)
-    assert walk.step()[0] == "failed" and tries == [True, False, True]
+    assert walk.step() is None and walk.patient and tries == [True, False, True]
+    assert walk.step() is None and not walk.patient and tries == [True, False, True, False]
+
+
+def test_the_smallest_step_is_tried_once_more_recovering_from_stalls(monkeypatch):
+    # theta 80 deg, Bo 0.0044 (measured): with correctors that end at their first stall, the
+    # pendant branch failed early and the point fell back on the barrel route; its corrector
+    # allowed to recover from stalls (as every corrector was before) goes on
+    import clam3d.branch as branch
+    walk, tries, _ = _stand_in_walk(
+        monkeypatch, lambda tries: True,
+        clam3d.Scene(1000.0, 80.0, bond=0.0044, shape="clamshell"),
+        size=0.1 / 60.0, value=1000.0, values=[1000.0], first=0.1, to=2000.0)
+    patience = []
+
+    def correct(scene, guess, sizing, calibration, upkeep, patient=False):
+        patience.append(patient)
+        return SimpleNamespace(converged=patient, events=(), morphology="clamshell",
+                               eigenvalues=(0.1,), newton_steps=10, chord_steps=0,
+                               vertices=None, faces=None, reason="stand-in")
+
+    monkeypatch.setattr(branch, "_correct", correct)
+    assert walk.step() is None and patience == [False] and walk.patient   # at its minimum
+    assert walk.step() is None and patience == [False, True] and not walk.patient
+    assert walk.values[-1] > 1000.0 and len(walk.states) == 2
+    # a patient try that fails too ends the branch
+    monkeypatch.setattr(branch, "_correct", lambda *a, **k: SimpleNamespace(
+        converged=False, events=(), morphology="clamshell", eigenvalues=(0.1,),
+        newton_steps=25, chord_steps=0, vertices=None, faces=None, reason="stalled"))
+    walk.size = 0.1 / 60.0
+    assert walk.step() is None and walk.patient
+    assert walk.step()[0] in ("failed", "fold")
 
 
 def test_at_a_small_contact_angle_every_try_is_upkept_and_none_is_retried_without(
@@ -842,3 +876,32 @@ def test_a_corrector_landing_on_another_state_is_not_a_loss_of_stability():
     assert branch.end == "reached", branch.reason
     assert all(st.eigenvalues[0] > 0.5 for st in branch.states)
     assert min(branch.values) == pytest.approx(4.0)
+
+
+def test_a_topological_change_is_taken_only_where_it_remains_at_the_smallest_step(monkeypatch):
+    # theta 80 deg, Bo 0.0044 (measured): a step past the pendant clamshell's fold converged
+    # on a drop whose contact line closed round the fiber, and the fold was taken for a closure
+    import clam3d.branch as branch
+    walk, _, _ = _stand_in_walk(
+        monkeypatch, lambda tries: True,
+        clam3d.Scene(2000.0, 80.0, bond=0.0044, shape="clamshell"),
+        size=0.02, value=2000.0, values=[2000.0], first=0.02, to=3000.0)
+    targets = []
+
+    def correct(scene, guess, sizing, calibration, upkeep, patient=False):
+        targets.append(scene.volume)
+        closed = scene.volume > 2030.0
+        return SimpleNamespace(converged=not closed, morphology="clamshell",
+                               events=("contact line closed round the fiber",) if closed
+                               else (), eigenvalues=(0.1,), newton_steps=10, chord_steps=0,
+                               vertices=None, faces=None, reason="stand-in")
+
+    monkeypatch.setattr(branch, "_correct", correct)
+    assert walk.step() is None and targets == [2040.0]     # closed: halved, not an end
+    assert walk.step() is None and walk.values[-1] == pytest.approx(2020.0)
+    end = None
+    while end is None:
+        end = walk.step()
+    assert end[0] == "topological change"
+    # taken at the smallest step only: the bracket is no wider than it
+    assert end[2][1] - end[2][0] <= branch.MIN_STEP_FRACTION * 0.02 * 2030.0 * 1.0001
