@@ -43,8 +43,8 @@ ENDS = ("reached", "lost stability", "fold", "topological change", "failed")
 FIRST_STEP = {"volume": 0.1, "contact_angle": 2.0, "bond": 0.2}
 #: Volume and Bond number are stepped in proportion to their value: relative steps.
 RELATIVE = {"volume": True, "contact_angle": False, "bond": True}
-#: Step control: grow after an easy state (at most EASY_STEPS Newton or chord steps), halve after a
-#: failure, stop below MIN_STEP_FRACTION of the first step.
+#: Step control: grow after an easy state (at most EASY_STEPS Newton or chord steps), halve
+#: after a failure, stop below MIN_STEP_FRACTION of the first step.
 GROW = 1.5
 EASY_STEPS = 6
 MIN_STEP_FRACTION = 1.0 / 64.0
@@ -492,7 +492,8 @@ class _Walk:
         verdict = _judge(scene, self.current, eq)
         if verdict == "ok":
             self._accept(target, eq, callback)
-            if eq.newton_steps + eq.chord_steps <= EASY_STEPS and abs(taken) >= 0.999 * abs(delta):
+            easy = eq.newton_steps + eq.chord_steps <= EASY_STEPS
+            if easy and abs(taken) >= 0.999 * abs(delta):
                 self.size *= GROW
             return ("reached", f"{parameter} reached {self.to:g}", None, None) \
                 if target == self.to else None

@@ -567,13 +567,13 @@ def _newton_round(state, energy, volume, edge_length, tol, max_steps, deadline):
             dirs, conormal, areas = frame(state.mesh)
             res, g, b, grad3, terms = _residual(state.mesh, energy, volume, state.pressure,
                                                 dirs, conormal, areas)
-        lu = _reusable(state, res)
+        lu, step = _reusable(state, res), None
         if lu is not None:
             step = _try_step(state, energy, volume, lu, (dirs, conormal, areas), g, b, terms,
                              edge_length, res, chord=True)
             if step is not None:
                 state.chord_steps += 1
-        if lu is None or step is None:
+        if step is None:
             h = reduced_hessian(state.mesh, energy, state.pressure, dirs, conormal, grad3)
             try:
                 lu = factor(h)
@@ -621,7 +621,7 @@ def _try_step(state, energy, volume, lu, framing, g, b, terms, edge_length, res,
         return None if chord else "non-finite Newton step"
     scale = _step_scale(dt, as_sizing(edge_length), state.mesh)
     weight = abs(state.pressure) + 1.0
-    merit = None if volume is None else _merit(terms, volume, weight)
+    merit = None if volume is None or chord else _merit(terms, volume, weight)
     before = _fold_reference(state.mesh)
     for _ in range(1 if chord else MAX_HALVINGS):
         trial = displace(state.mesh, dirs, conormal, scale * dt)
