@@ -145,7 +145,10 @@ def limit(scene, parameter, direction, *, tolerance=DEFAULT_TOLERANCE, edge_leng
     max_solves, max_time : int, float
         Budgets over everything: the branch, and the levels past the second (whose cost is
         predicted before one is started, and whose branch stops at the deadline). The
-        second level, without which the end has no uncertainty, runs to its end.
+        second level, without which the end has no uncertainty, may run past the deadline
+        by SECOND_LEVEL_GRACE x ``max_time`` and stops there, so a limit takes at most about
+        1.5 x ``max_time`` (and a finer level that did not end in time leaves the end at one
+        resolution, not converged).
     min_resolutions : int
         2 or 3: with 3 the end is always located at h / 4 too, so that the observed order
         is checked (clam3d.detachment does this: graded pendant meshes at h = 0.8 and 0.4
@@ -253,7 +256,8 @@ def _mesh_limit(scene, parameter, direction, bound, tolerance, edge_length, step
     kind = branch.end
     deadline = t0 + max_time
     located, solves, short = _locate_levels(scene, parameter, kind, branch, tolerance,
-                                            deadline, max_solves, solves, min_resolutions)
+                                            deadline, max_solves, solves, min_resolutions,
+                                            late=deadline + SECOND_LEVEL_GRACE * max_time)
     fine = located[-1]
     evidence = dict(fine["evidence"])
     if kind == "fold":
@@ -286,6 +290,13 @@ MAX_LIMIT_LEVELS = 3
 #: level took longer against one at the level before than that (_level_cost), the measured
 #: ratio is used instead.
 LEVEL_COST = 5.0
+#: How far past the deadline the second level may run, as a fraction of the budget: without
+#: it an end has no uncertainty, so it is not cut at the deadline itself, but it is cut. The
+#: stored table's 600 s points took up to 830 s. Measured at 167f5c6: theta 20 deg, Bo 0.001
+#: (600 s), the working branch went from h = 0.8 to 0.4 to 0.2 (each failing where the
+#: contact line crept or the corrector stalled) and ended at 253 s; the second level, at h =
+#: 0.1 on ~58000 triangles and more, had run 1660 s without finishing when it was stopped.
+SECOND_LEVEL_GRACE = 0.5
 
 
 def working_resolution(scene, edge_length=None):
@@ -301,11 +312,12 @@ def working_resolution(scene, edge_length=None):
 
 
 def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solves, solves,
-                   min_resolutions=2):
-    """The end located on the branch's own meshes, then on them subdivided once, and once
-    more while the uncertainty of the last two exceeds the tolerance (or fewer than
-    min_resolutions were located) and the budget allows: the next level's cost is predicted
-    from the last one's (_level_cost), and its branch stops at the deadline.
+                   min_resolutions=2, late=math.inf):
+    """The end located on the branch's own meshes, then on them subdivided once (its branch
+    stops at ``late``), and once more while the uncertainty of the last two exceeds the
+    tolerance (or fewer than min_resolutions were located) and the budget allows: the next
+    level's cost is predicted from the last one's (_level_cost), and its branch stops at the
+    deadline.
     Returns (the located ends, coarsest first; the solves so far; a note when the tolerance
     was not reached, else "")."""
     near = _near_end(branch)
@@ -315,11 +327,11 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
     per_solve = [_time_per_solve(near)]
     while True:
         started, solves_before = time.perf_counter(), solves
-        # the second level, without which the end has no uncertainty, runs to its end; a
-        # third stops at the deadline
+        # the second level, without which the end has no uncertainty, stops at ``late``
+        # (SECOND_LEVEL_GRACE); a third at the deadline
+        until = deadline if len(located) >= 2 else late
         finer, why = _finer(scene, parameter, kind, near.branch, located[-1],
-                            max(4, max_solves - solves),
-                            deadline if len(located) >= 2 else math.inf)
+                            max(4, max_solves - solves), until)
         if finer is None:
             if len(located) == 1:    # one resolution only: its discretisation error unknown
                 located.append(dict(located[0], value=math.nan, halfwidth=math.nan,
@@ -328,7 +340,7 @@ def _locate_levels(scene, parameter, kind, branch, tolerance, deadline, max_solv
             return located, solves, f"; the finer level not located: {why}"
         near = finer
         solves += near.solves
-        located.append(_locate(scene, parameter, kind, near, tolerance, deadline,
+        located.append(_locate(scene, parameter, kind, near, tolerance, until,
                                max(4, max_solves - solves)))
         solves += located[-1]["solves"]
         elapsed = time.perf_counter() - started
@@ -631,16 +643,21 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf
     """The end on the finer level (meshes subdivided once): a short branch at h / 2 from a
     state behind the coarse end (_finer_start), followed to its own end, which must be an
     end of a branch (_finer_end; followed again at a quarter of the step when it is not,
-    FINER_STEPS). The short branch stops at the deadline. Returns (the _Near
+    FINER_STEPS). It is not started past the deadline, its starts are solved within it, and
+    the short branch stops at it. Returns (the _Near
     of that end, "") or (None, why) when no start was found, the branch ran out of time
     before its end, or it stopped without an end's signature (the finer level cannot be
     located: never the coarse state, nor a corrector's stop, passed off as a finer end)."""
+    if time.perf_counter() >= deadline:
+        return None, "the budget was spent before the finer level started"
     sizing = branch.sizing.scaled(0.5)
     good, bad = coarse["bracket"]
     width = max(abs(bad - good), 0.01 * abs(good))
     toward_end = math.copysign(1.0, bad - good)
     start, origin, solves = _finer_start(scene, parameter, kind, branch, sizing, good, width,
-                                         toward_end)
+                                         toward_end, deadline)
+    if start is None and time.perf_counter() >= deadline:
+        return None, "the budget ran out while the finer level's start was solved"
     if start is None:
         return None, ("no state at the finer resolution to start from (every start tried "
                       "lies past its end there)")
@@ -666,22 +683,27 @@ def _finer(scene, parameter, kind, branch, coarse, max_solves, deadline=math.inf
                  branch=fine), ""
 
 
-def _finer_start(scene, parameter, kind, branch, sizing, good, width, toward_end):
+def _finer_start(scene, parameter, kind, branch, sizing, good, width, toward_end,
+                 deadline=math.inf):
     """(start, origin, solves): the finer level's first state, the latest state of the coarse
     branch's tail at least one bracket ``width`` behind the end whose mesh subdivided and
     converged again lies on the stable side (for a fold or a crossing: the lowest eigenvalue
     positive); when the tail holds none, the coarse branch is stepped back from its earliest
-    kept state (widths doubling) for one. (None, good, solves) when none is found."""
+    kept state (widths doubling) for one. (None, good, solves) when none is found or the
+    deadline passes; each start's solve is held within it."""
     solves = 0
 
     def try_start(value, mesh):
-        eq = _subdivided(br.with_value(scene, parameter, value), mesh, sizing)
+        eq = _subdivided(br.with_value(scene, parameter, value), mesh, sizing,
+                         max(0.0, min(br.STATE_TIME, deadline - time.perf_counter())))
         ok = _side(scene, kind, eq) > 0 and (kind == "topological change" or _lowest(eq) > 0.0)
         return eq if ok else None
 
     candidates = [(v, eq, m) for v, eq, m in reversed(branch.tail)
                   if (good - v) * toward_end >= width]
     for value, _, mesh in candidates[:REBRACKET_TRIES]:
+        if time.perf_counter() >= deadline:
+            return None, good, solves
         start = try_start(value, mesh)
         solves += 1
         if start is not None:
@@ -691,6 +713,8 @@ def _finer_start(scene, parameter, kind, branch, sizing, good, width, toward_end
     v0, eq0, mesh0 = branch.tail[0]
     back = max(width, abs(good - v0))
     for _ in range(STEP_BACK_TRIES):
+        if time.perf_counter() >= deadline:
+            break
         value = v0 - toward_end * back
         if _in_range(parameter, value, v0) != value:
             break   # stepping back further would leave the parameter's range

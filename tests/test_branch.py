@@ -601,6 +601,44 @@ def test_a_third_level_is_not_started_when_its_solves_would_overrun(monkeypatch)
     assert len(located) == 3 and deadlines == [math.inf, deadline]
 
 
+def test_the_second_level_stops_at_its_late_deadline(monkeypatch):
+    # the second level may run past the deadline, to ``late`` (SECOND_LEVEL_GRACE), and no
+    # further: its branch and its location get ``late``, and a third level is not started
+    # past the deadline. Measured: theta 20 deg, Bo 0.001 (600 s) ran 1660 s in an
+    # unbounded second level at h = 0.1
+    ends = [1000.0 + 1600.0 * h * h for h in (0.8, 0.4, 0.2)]
+    lim_mod, _ = _fake_levels(monkeypatch, ends)
+    finer_deadlines, locate_deadlines = [], []
+
+    def finer(scene, parameter, kind, branch, coarse, max_solves, deadline):
+        finer_deadlines.append(deadline)
+        return lim_mod._Near(None, 0.0, None, None, 1.0, None, [], solves=1,
+                             branch=type("B", (), {"sizing": None, "tail": ()})()), ""
+
+    real_locate = lim_mod._locate
+
+    def locate(scene, parameter, kind, near, tolerance, deadline, max_solves):
+        locate_deadlines.append(deadline)
+        return real_locate(scene, parameter, kind, near, tolerance, deadline, max_solves)
+
+    monkeypatch.setattr(lim_mod, "_finer", finer)
+    monkeypatch.setattr(lim_mod, "_locate", locate)
+    deadline = time.perf_counter() - 1.0
+    late = deadline + 1e6
+    located, _, note = lim_mod._locate_levels(None, "volume", "fold", None, 0.01, deadline,
+                                              100, 0, late=late)
+    assert finer_deadlines == [late] and locate_deadlines == [deadline, late]
+    assert len(located) == 2 and "overrun the budget" in note
+
+
+def test_a_finer_level_is_not_started_past_its_deadline():
+    import clam3d.limits as lim_mod
+    # nothing is solved: the branch, scene and bracket are never looked at
+    near, why = lim_mod._finer(None, "volume", "fold", None, None, 100,
+                               deadline=time.perf_counter() - 1.0)
+    assert near is None and "budget" in why
+
+
 def test_a_finer_level_without_a_start_is_not_the_coarse_one_again(monkeypatch):
     # stop 17 found the h = 0.2 level of a fold "located" in the h = 0.4 bracket: with no start
     # at the finer resolution the coarse mesh had been re-solved as it was. Now no start means
