@@ -497,17 +497,17 @@ class _Walk:
                 self.size *= GROW
             return ("reached", f"{parameter} reached {self.to:g}", None, None) \
                 if target == self.to else None
-        if verdict == "lost stability" and self._jumped(eq) and self._halve(taken):
-            # try the smaller step: a crossing that remains on it is taken
-            self.retrying = True
-            return None
-        if verdict == "topological change" and self._halve(taken):
-            # a corrector past a fold may land on another shape, so a change is taken only
-            # where it remains at the smallest step. Measured: theta 80 deg, Bo 0.0044, the
-            # pendant clamshell at h = 0.8 stepped from V_R 2064.4 to 2114, past its fold
-            # (~2067), and converged there on a drop whose contact line closed round the
-            # fiber; the detachment, taking that for a closure, went on by the barrel route
-            # (V_R 6258, not converged, where the fold is at 2003)
+        # an end that may be the corrector's, not the branch's, is tried at the smaller step
+        # and taken only where it remains: a loss of stability that looks like a jump to
+        # another state (_jumped), and any topological change, since a corrector past a fold
+        # may land on another shape. Measured: theta 80 deg, Bo 0.0044, the pendant
+        # clamshell at h = 0.8 stepped from V_R 2064.4 to 2114, past its fold (~2067), and
+        # converged there on a drop whose contact line closed round the fiber; the
+        # detachment, taking that for a closure, went on by the barrel route (V_R 6258, not
+        # converged, where the fold is at 2003)
+        doubtful = verdict == "topological change" or (verdict == "lost stability"
+                                                       and self._jumped(eq))
+        if doubtful and self._halve(taken):
             self.retrying = True
             return None
         if verdict in ("lost stability", "topological change"):
