@@ -24,11 +24,18 @@ from .scene import Scene
 #: the sagging barrel (small angles, where the clamshell closes round the fiber).
 DETACH_START = 0.3
 DETACH_START_MAX = 1000.0
-#: Resolutions at which a fold is always located (clam3d.limits min_resolutions): three, so
-#: that the observed order is checked. At theta 30 deg, Bo 0.0218 the levels h = 0.8, 0.4,
-#: 0.2 put the fold at 591.4, 578.4, 576.35 (order 2.6): two alone would have extrapolated
-#: to 574.1, the third gives 576.35 +- 2.1, beside a uniform h = 0.28 branch's 575.8 +- 0.4.
-RESOLUTIONS = 3
+#: Resolutions at which a fold is always located (clam3d.limits min_resolutions; a third
+#: follows, budget allowing, while the uncertainty of the last two exceeds the tolerance):
+#: two. A third as a rule checks the observed order, but it is the costliest level (four
+#: times the triangles) and its fold the costliest to confirm under pressure control. On the
+#: 29 folds of the stored detachment table located at h = 0.8, 0.4 and 0.2 (stop 35/37,
+#: docs/detachment/runs.sqlite) the first two levels' Richardson estimate lies within 1.31
+#: combined uncertainties of the three-level one at every point (median 0.3); 24 of them
+#: within 1 % from two levels, the other 5 (1.1 to 1.5 %) get the third anyway. Measured at
+#: theta 60 deg, Bo 0.001: the third level took 75 s and the fold's confirmation, which only
+#: the third level's states gave, 128 s of the point's 225 s. At theta 30 deg, Bo 0.0218 three
+#: give 576.45 +- 1.9 (order 2.8), two 573.9 +- 4.4. ``resolutions=3`` asks for the check.
+RESOLUTIONS = 2
 #: Solves allowed a detachment volume (each branch and its location). From a start at
 #: DETACH_START_MAX to a fold at up to ~1.4e5 (Bo 0.0002) a branch of large drops, whose
 #: states take 10 or more Newton steps and so never earn a longer step, makes ~100 steps:
@@ -37,7 +44,7 @@ DETACH_SOLVES = 400
 
 
 def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, start=None,
-                      max_solves=DETACH_SOLVES, max_time=1800.0):
+                      max_solves=DETACH_SOLVES, max_time=1800.0, resolutions=RESOLUTIONS):
     """The largest drop a horizontal fiber holds: V_R at the fold of the pendant branch.
 
     The pendant clamshell is followed up in volume to its fold. Where it has no start (it
@@ -62,6 +69,11 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
         DETACH_START_MAX).
     max_solves, max_time : int, float
         Budgets: corrector solves (default DETACH_SOLVES) and wall time [s].
+    resolutions : int
+        Resolutions at which the fold is located at least, 2 or 3 (default RESOLUTIONS = 2:
+        Richardson from two; a third, budget allowing, while their uncertainty exceeds the
+        tolerance). 3 also checks the observed order of convergence, at about four times
+        the cost of the second level.
 
     Returns
     -------
@@ -75,16 +87,20 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
     Raises
     ------
     ValueError
-        Naming the parameter: a contact angle outside (0, 180), a Bond number <= 0, NaN.
+        Naming the parameter: a contact angle outside (0, 180), a Bond number <= 0, NaN,
+        resolutions other than 2 or 3.
     """
     theta = _positive_angle(contact_angle)
+    if resolutions not in (2, 3) or isinstance(resolutions, bool):
+        raise ValueError(f"resolutions must be 2 or 3 (levels at which the fold is located; "
+                         f"clam3d.limits.MAX_LIMIT_LEVELS is 3), got {resolutions!r}")
     bo = float(bond)
     if not (math.isfinite(bo) and bo > 0.0):
         raise ValueError(f"bond must be > 0 for a drop to detach (gravity across the fiber), "
                          f"got {bond!r}")
     v0 = (min(DETACH_START * 4.0 * math.pi / bo, DETACH_START_MAX) if start is None
           else float(start))
-    run = _Run(tolerance, edge_length, max_solves, max_time)
+    run = _Run(tolerance, edge_length, max_solves, max_time, resolutions)
     lim = None
     for v in _start_volumes(v0):
         lim = run.limit(Scene(v, theta, bond=bo, shape="clamshell"))
@@ -112,10 +128,10 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
 class _Run:
     """One detachment point's budgets, the notes of its routes, and ``spent``: the solves of
     every branch and limit it runs (the point's solves are their sum). Each limit is of the
-    volume, upwards, located at RESOLUTIONS levels; each gets what is left of the time."""
+    volume, upwards, located at ``resolutions`` levels at least; each gets what is left of the time."""
 
-    def __init__(self, tolerance, edge_length, max_solves, max_time):
-        self.tolerance, self.edge_length = tolerance, edge_length
+    def __init__(self, tolerance, edge_length, max_solves, max_time, resolutions=RESOLUTIONS):
+        self.tolerance, self.edge_length, self.resolutions = tolerance, edge_length, resolutions
         self.max_solves, self.max_time = max_solves, max_time
         self.t0 = time.perf_counter()
         self.notes, self.spent = [], []
@@ -129,7 +145,7 @@ class _Run:
         working resolution the point's unless given)."""
         options.setdefault("edge_length", self.edge_length)
         lim = limit(scene, "volume", +1, tolerance=self.tolerance, max_solves=self.max_solves,
-                    max_time=self.left(), min_resolutions=RESOLUTIONS, **options)
+                    max_time=self.left(), min_resolutions=self.resolutions, **options)
         self.spent.append(lim.solves)
         return lim
 

@@ -269,6 +269,32 @@ def test_detachment_rejects_bad_input(args, match):
         clam3d.detachment_volume_si(4e-4, 30.0, tilt=30.0)
 
 
+@pytest.mark.parametrize("resolutions", [1, 4, 2.5, True, None])
+def test_detachment_rejects_resolutions_other_than_two_or_three(resolutions):
+    with pytest.raises(ValueError, match="resolutions must be 2 or 3"):
+        clam3d.detachment_volume(30.0, 0.01, resolutions=resolutions)
+
+
+@pytest.mark.parametrize("resolutions", [None, 3])
+def test_detachment_locates_its_folds_at_the_resolutions_asked(monkeypatch, resolutions):
+    # two by default (RESOLUTIONS; the stored table's three-level folds agree with their
+    # first two levels' estimate); three when asked for, to check the observed order
+    import clam3d.detachment as det
+    asked = []
+
+    def limit(scene, parameter, direction, **options):
+        asked.append(options["min_resolutions"])
+        return det.Limit(5000.0, 20.0, "fold", parameter, direction, "mesh", True, "fold",
+                         branch=SimpleNamespace(states=(1,), values=[1000.0, 5000.0]))
+
+    monkeypatch.setattr(det, "limit", limit)
+    options = {} if resolutions is None else {"resolutions": resolutions}
+    lim = det.detachment_volume(30.0, 0.001, max_time=60.0, **options)
+    assert lim.kind == "fold" and lim.value == 5000.0
+    assert asked == [det.RESOLUTIONS if resolutions is None else resolutions]
+    assert det.RESOLUTIONS == 2
+
+
 def test_a_sagging_barrel_that_loses_stability_is_followed_on_as_a_clamshell(monkeypatch):
     # theta 10 deg, Bo 0.001 (measured): no pendant clamshell start converged, the barrel
     # lost stability at 3748 +- 51 and that was stored as the detachment volume
