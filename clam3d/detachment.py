@@ -48,11 +48,12 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
     """The largest drop a horizontal fiber holds: V_R at the fold of the pendant branch.
 
     The pendant clamshell is followed up in volume to its fold. Where it has no start (it
-    closes round the fiber: small angles at low Bo), the sagging barrel is followed instead:
-    to its own fold, or to where it rolls up into a clamshell or loses stability, past which
-    the clamshell is followed on. Where that fails too below ANGLE_ROUTE_FROM, a pendant
-    clamshell is carried in contact angle from there, at a volume below the fold
-    (_angle_route). The reason says which route.
+    closes round the fiber: small angles at low Bo), other routes are tried (_other_routes).
+    Below ANGLE_ROUTE_FROM a pendant clamshell is first carried in contact angle from
+    there, at a volume below the fold (_angle_route). Where that fails, or from
+    ANGLE_ROUTE_FROM up, the sagging barrel is followed: to its own fold, or to where it
+    rolls up into a clamshell or loses stability, past which the clamshell is followed on
+    (_barrel_route). The reason says which route.
 
     Parameters
     ----------
@@ -114,12 +115,7 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
                          f"at {lim.branch.values[-1]:.6g}, below {v0:.6g}, far from any "
                          f"fold ({lim.reason[:160]})")
     if lim.kind == "topological change" or not _started(lim) or early:
-        # small angles at low Bo: the clamshell closes round the fiber; the drop is a
-        # sagging barrel first, which rolls up into a clamshell or folds itself
-        lim = _barrel_route(theta, bo, v0, run)
-        if lim.kind == "failed" and theta < ANGLE_ROUTE_FROM:
-            run.notes.append(lim.reason[:300])
-            lim = _angle_route(theta, bo, v0, run)
+        lim = _other_routes(theta, bo, v0, run)
     prefix = f"detachment of a pendant drop, theta {theta:g} deg, Bo {bo:g}: "
     return replace(lim, reason=prefix + "; ".join(run.notes + [lim.reason]),
                    solves=sum(run.spent), wall_time=time.perf_counter() - run.t0)
@@ -185,6 +181,27 @@ def _failed_early(lim, v0):
     point in 11 s without the angle route."""
     return (lim.kind == "failed" and _started(lim) and bool(lim.branch.values)
             and lim.branch.values[-1] < v0)
+
+
+def _other_routes(theta, bo, v0, run):
+    """The fold by the routes for a pendant clamshell that does not start at its own angle
+    (small angles at low Bo, where it closes round the fiber): below ANGLE_ROUTE_FROM the
+    angle route first and then the barrel route, from it up the barrel route alone; the
+    first that does not fail is the answer. The angle route goes first because it is the
+    one that locates these points: in the stored detachment table (stop 35/37) and its rerun
+    at stop 41 the barrel route was tried 9 times at 5 points and located none (at an earlier
+    stop it gave (10 deg, Bo 0.01), 1570 +- 18, which the angle route now gives), and at Bo
+    0.0002 it spent 570 to 583 s of the 600 s budgets following the sagging barrel up to
+    V_R 1e6 on its uniform mesh, leaving the angle route a minute; the angle route located
+    (10 deg, Bo 0.0044) and (10 deg, 0.01). Where both branches exist the two routes find
+    different folds (the clamshell's, the sagging barrel's): the answer is the pendant
+    clamshell's when it is found."""
+    routes = (_angle_route, _barrel_route) if theta < ANGLE_ROUTE_FROM else (_barrel_route,)
+    for k, route in enumerate(routes):
+        lim = route(theta, bo, v0, run)
+        if lim.kind != "failed" or k == len(routes) - 1:
+            return lim
+        run.notes.append(lim.reason[:300])
 
 
 #: Ends of the sagging barrel past which the liquid is a clamshell, still held: it rolls up

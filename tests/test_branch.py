@@ -295,6 +295,16 @@ def test_detachment_locates_its_folds_at_the_resolutions_asked(monkeypatch, reso
     assert det.RESOLUTIONS == 2
 
 
+def _angle_route_fails(note):
+    """A stand-in for clam3d.detachment._angle_route that fails, calling ``note()`` first."""
+    from clam3d.detachment import _route_failed
+
+    def route(theta, bo, v0, run):
+        note()
+        return _route_failed("angle route: stand-in failure")
+    return route
+
+
 def test_a_sagging_barrel_that_loses_stability_is_followed_on_as_a_clamshell(monkeypatch):
     # theta 10 deg, Bo 0.001 (measured): no pendant clamshell start converged, the barrel
     # lost stability at 3748 +- 51 and that was stored as the detachment volume
@@ -312,9 +322,12 @@ def test_a_sagging_barrel_that_loses_stability_is_followed_on_as_a_clamshell(mon
 
     monkeypatch.setattr(det, "limit", stand_in)
     monkeypatch.setattr(det, "_start_volumes", lambda v0: [v0])
+    monkeypatch.setattr(det, "_angle_route",
+                        _angle_route_fails(lambda: calls.append(("angle route", None))))
     lim = det.detachment_volume(10.0, 0.001)
     assert (lim.kind, lim.value) == ("fold", 20000.0)
-    assert [c[0] for c in calls] == ["clamshell", "barrel", "clamshell"]
+    assert [c[0] for c in calls] == ["clamshell", "angle route", "barrel", "clamshell"]
+    assert "angle route: stand-in failure" in lim.reason
     assert calls[-1][1] > 3748.0
     assert "lost stability at V_R = 3748" in lim.reason and "clamshell, followed on" in lim.reason
 
@@ -338,9 +351,12 @@ def test_a_pendant_branch_that_fails_far_below_its_fold_is_no_answer(monkeypatch
 
     monkeypatch.setattr(det, "limit", stand_in)
     monkeypatch.setattr(det, "_start_volumes", lambda v0: [0.1 * v0])
+    monkeypatch.setattr(det, "_angle_route",
+                        _angle_route_fails(lambda: calls.append("angle route")))
     failed_at = 86.75
     lim = det.detachment_volume(10.0, 0.0044)
-    assert calls == ["clamshell", "barrel"] and (lim.kind, lim.value) == ("fold", 3000.0)
+    assert calls == ["clamshell", "angle route", "barrel"]
+    assert (lim.kind, lim.value) == ("fold", 3000.0)
     assert "failed at 86.75, below" in lim.reason
     calls.clear()
     failed_at = 1.2 * v0
@@ -391,12 +407,13 @@ def test_where_neither_shape_starts_the_pendant_drop_is_carried_from_a_wider_ang
             assert followed[-1][4] is not None
         else:
             assert len(steps) == 1
-        assert [c[:2] for c in calls] == [("clamshell", 5.0), ("barrel", 5.0),
-                                          ("clamshell", 5.0)]
+        # the angle route first below ANGLE_ROUTE_FROM; it located the fold, so no barrel
+        assert [c[:2] for c in calls] == [("clamshell", 5.0), ("clamshell", 5.0)]
         assert calls[-1][2] == target and calls[-1][3].scene.contact_angle == 5.0
         assert "angle route (from 30 deg" in lim.reason and "reached 5 deg" in lim.reason
-        # the point's solves are every route's: three limits (3 + 3 + 7) and the branches
-        assert lim.solves == 13 + 2 * len(followed)
+        assert "barrel route" not in lim.reason
+        # the point's solves are every route's: two limits (3 + 7) and the branches
+        assert lim.solves == 10 + 2 * len(followed)
 
     # carried in angle, the clamshell closes round the fiber: stated, not a made-up fold
     def closes(scene, parameter, to, **options):
@@ -405,10 +422,14 @@ def test_where_neither_shape_starts_the_pendant_drop_is_carried_from_a_wider_ang
                                last_mesh=None, solves=4)
 
     monkeypatch.setattr(det.br, "follow", closes)
+    calls.clear()
     lim = det.detachment_volume(5.0, 0.01)
     assert lim.kind == "failed" and math.isnan(lim.value)
     assert "did not reach 5 deg (contact line closed round the fiber" in lim.reason
-    assert lim.solves == 3 + 3 + 4     # a failed route still counts what it spent
+    # then the barrel route, whose failure is the answer
+    assert [c[0] for c in calls] == ["clamshell", "barrel"]
+    assert lim.reason.index("did not reach 5 deg") < lim.reason.index("barrel route")
+    assert lim.solves == 3 + 4 + 3     # a failed route still counts what it spent
     # not at angles from ANGLE_ROUTE_FROM up: the barrel route's failure is the answer
     calls.clear()
     lim = det.detachment_volume(40.0, 0.01)
@@ -486,8 +507,8 @@ def test_a_hydrophobic_pendant_drop_falls_off_below_v_r_5():
 
 @pytest.mark.slow
 def test_a_nearly_wetting_pendant_drop_detaches_where_the_seeds_correlation_says():
-    # theta 5 deg, Bo 0.1: the pendant clamshell's fold, located at three resolutions
-    # (measured 111.7 +- 3.8 in 73 s, and in another run 111.30 +- 0.32 in 324 s, its h = 0.52
+    # theta 5 deg, Bo 0.1: the pendant clamshell's fold (at stop 37, located at three
+    # resolutions: measured 111.7 +- 3.8 in 73 s, and in another run 111.30 +- 0.32 in 324 s, its h = 0.52
     # branch failing early; before EVERY_STATE_BELOW every route failed). The seed's Eq. 8
     # gives 107.2 there, extrapolated beyond its range (theta >= 10 deg, Bo <= 0.0218):
     # hence 10 %, not its 1 % fit
