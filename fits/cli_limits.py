@@ -50,6 +50,10 @@ def add_commands(sub):
                    "fiber)")
     p.add_argument("--tolerance", type=float, default=0.01,
                    help="relative tolerance of the volume (default 0.01)")
+    p.add_argument("--resolutions", type=int, choices=(2, 3), default=2,
+                   help="resolutions the fold is located at, at least (default 2; 3 also "
+                   "checks the observed order of convergence, at about four times the cost "
+                   "of the second)")
     _outputs(p)
     p.set_defaults(func=_cmd_detach)
 
@@ -159,7 +163,7 @@ def _cmd_detach(args):
     from fits.fit import lorenceau_volume
 
     lim = clam3d.detachment_volume(args.contact_angle, args.bond, tolerance=args.tolerance,
-                                   max_time=args.max_time)
+                                   max_time=args.max_time, resolutions=args.resolutions)
     status = _report(lim, args)
     print(f"force balance 4 pi / Bo = {float(lorenceau_volume(args.bond)):.6g}; seed "
           f"correlation 7.98 (cos theta)^0.442 Bo^-1.129 = "

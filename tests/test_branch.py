@@ -295,6 +295,24 @@ def test_detachment_locates_its_folds_at_the_resolutions_asked(monkeypatch, reso
     assert det.RESOLUTIONS == 2
 
 
+def test_the_detach_command_passes_its_resolutions_and_refuses_others(monkeypatch, capsys):
+    import clam3d.detachment as det
+    from fits.cli import main
+    asked = []
+
+    def stand_in(contact_angle, bond, **options):
+        asked.append(options["resolutions"])
+        return det.Limit(600.0, 3.0, "fold", "volume", 1, "mesh", True, "the fold")
+
+    monkeypatch.setattr(clam3d, "detachment_volume", stand_in)
+    assert main(["detach", "--contact-angle", "30", "--bond", "0.0218"]) == 0
+    assert main(["detach", "--bond", "0.0218", "--resolutions", "3"]) == 0
+    assert asked == [2, 3]
+    with pytest.raises(SystemExit) as exc:
+        main(["detach", "--bond", "0.0218", "--resolutions", "4"])
+    assert exc.value.code == 2 and "--resolutions" in capsys.readouterr().err
+
+
 def _angle_route_fails(note):
     """A stand-in for clam3d.detachment._angle_route that fails, calling ``note()`` first."""
     from clam3d.detachment import _route_failed
