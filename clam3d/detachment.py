@@ -29,12 +29,15 @@ DETACH_START_MAX = 1000.0
 #: two. A third as a rule checks the observed order, but it is the costliest level (four
 #: times the triangles) and its fold the costliest to confirm under pressure control. On the
 #: 29 folds of the stored detachment table located at h = 0.8, 0.4 and 0.2 (stop 35/37,
-#: docs/detachment/runs.sqlite) the first two levels' Richardson estimate lies within 1.31
-#: combined uncertainties of the three-level one at every point (median 0.3); 24 of them
-#: within 1 % from two levels, the other 5 (1.1 to 1.5 %) get the third anyway. Measured at
-#: theta 60 deg, Bo 0.001: the third level took 75 s and the fold's confirmation, which only
-#: the third level's states gave, 128 s of the point's 225 s. At theta 30 deg, Bo 0.0218 three
-#: give 576.45 +- 1.9 (order 2.8), two 573.9 +- 4.4. ``resolutions=3`` asks for the check.
+#: docs/detachment/runs.sqlite) the first two levels' Richardson estimate lies within 1.3 %
+#: of the three-level value at every point (median 0.13 %), within their combined
+#: uncertainties at 25 (at most 1.28 of them) and within its own at 21: where the two coarse
+#: levels agree by chance it understates the error (README, "The detachment table"). 24 of
+#: the 29 are within 1 % from two levels; the other 5 (1.1 to 1.5 %) get the third anyway.
+#: Measured at theta 60 deg, Bo 0.001: the third level took 75 s and the fold's confirmation,
+#: which only the third level's states gave, 128 s of the point's 225 s (63 s with two). At
+#: theta 30 deg, Bo 0.0218 three give 576.42 +- 2.0, two 573.94 +- 4.5, in 32 s against 11 s
+#: (benchmarks/bench_limits.py). ``resolutions=3`` asks for the check.
 RESOLUTIONS = 2
 #: Solves allowed a detachment volume (each branch and its location). From a start at
 #: DETACH_START_MAX to a fold at up to ~1.4e5 (Bo 0.0002) a branch of large drops, whose
@@ -124,7 +127,8 @@ def detachment_volume(contact_angle, bond, *, tolerance=0.01, edge_length=None, 
 class _Run:
     """One detachment point's budgets, the notes of its routes, and ``spent``: the solves of
     every branch and limit it runs (the point's solves are their sum). Each limit is of the
-    volume, upwards, located at ``resolutions`` levels at least; each gets what is left of the time."""
+    volume, upwards, located at ``resolutions`` levels at least; each gets what is left of
+    the time."""
 
     def __init__(self, tolerance, edge_length, max_solves, max_time, resolutions=RESOLUTIONS):
         self.tolerance, self.edge_length, self.resolutions = tolerance, edge_length, resolutions

@@ -526,8 +526,9 @@ def test_a_hydrophobic_pendant_drop_falls_off_below_v_r_5():
 @pytest.mark.slow
 def test_a_nearly_wetting_pendant_drop_detaches_where_the_seeds_correlation_says():
     # theta 5 deg, Bo 0.1: the pendant clamshell's fold (at stop 37, located at three
-    # resolutions: measured 111.7 +- 3.8 in 73 s, and in another run 111.30 +- 0.32 in 324 s, its h = 0.52
-    # branch failing early; before EVERY_STATE_BELOW every route failed). The seed's Eq. 8
+    # resolutions: measured 111.7 +- 3.8 in 73 s, and in another run 111.30 +- 0.32 in
+    # 324 s, its h = 0.52 branch failing early; before EVERY_STATE_BELOW every route
+    # failed; two resolutions by default since stop 41). The seed's Eq. 8
     # gives 107.2 there, extrapolated beyond its range (theta >= 10 deg, Bo <= 0.0218):
     # hence 10 %, not its 1 % fit
     import clam3d.detachment as det
