@@ -26,6 +26,7 @@ import time
 import barrel
 import clam3d
 import clam3d.meshsolve as meshsolve
+from clam3d.detachment import seed_estimate
 from clam3d.limits import _rollup_angle
 
 
@@ -82,6 +83,7 @@ def detach_rows(bonds, theta=30.0, resolutions=(2, 3), repeat=1):
           f"{'Bo V':>7} {'confirmed':>9} {'solves':>6} {'time [s]':>8} {'s/solve':>7} "
           f"{'eig share':>9}")
     for bo in bonds:
+        seed = seed_estimate(theta, bo)
         for k in resolutions:
             walls, eig = [], []
             for _ in range(repeat):
@@ -91,7 +93,6 @@ def detach_rows(bonds, theta=30.0, resolutions=(2, 3), repeat=1):
                     walls.append(time.perf_counter() - t0)
                 eig.append(timer.seconds / walls[-1])
             wall = statistics.median(walls)
-            seed = 7.98 * math.cos(math.radians(theta)) ** 0.442 * bo ** -1.129
             print(f"{bo:8g} {k:6d} {lim.value:10.2f} {lim.uncertainty:8.2f} "
                   f"{4 * math.pi / bo:9.1f} {seed:9.1f} {bo * lim.value:7.3f} "
                   f"{str(lim.evidence.get('fold_confirmed')):>9} {lim.solves:6d} {wall:8.1f} "

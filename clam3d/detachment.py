@@ -200,12 +200,12 @@ def _other_routes(theta, bo, v0, run):
     (10 deg, Bo 0.0044) and (10 deg, 0.01). Where both branches exist the two routes find
     different folds (the clamshell's, the sagging barrel's): the answer is the pendant
     clamshell's when it is found."""
-    routes = (_angle_route, _barrel_route) if theta < ANGLE_ROUTE_FROM else (_barrel_route,)
-    for k, route in enumerate(routes):
-        lim = route(theta, bo, v0, run)
-        if lim.kind != "failed" or k == len(routes) - 1:
+    if theta < ANGLE_ROUTE_FROM:
+        lim = _angle_route(theta, bo, v0, run)
+        if lim.kind != "failed":
             return lim
         run.notes.append(lim.reason[:300])
+    return _barrel_route(theta, bo, v0, run)
 
 
 #: Ends of the sagging barrel past which the liquid is a clamshell, still held: it rolls up

@@ -50,10 +50,10 @@ def add_commands(sub):
                    "fiber)")
     p.add_argument("--tolerance", type=float, default=0.01,
                    help="relative tolerance of the volume (default 0.01)")
-    p.add_argument("--resolutions", type=int, choices=(2, 3), default=2,
-                   help="resolutions the fold is located at, at least (default 2; 3 also "
-                   "checks the observed order of convergence, at about four times the cost "
-                   "of the second)")
+    p.add_argument("--resolutions", type=int, choices=(2, 3),
+                   help="resolutions the fold is located at, at least (default "
+                   "clam3d.detachment.RESOLUTIONS, 2; 3 also checks the observed order of "
+                   "convergence, at about four times the cost of the second)")
     _outputs(p)
     p.set_defaults(func=_cmd_detach)
 
@@ -160,14 +160,16 @@ def _cmd_limit(args):
 
 def _cmd_detach(args):
     import clam3d
+    from clam3d.detachment import RESOLUTIONS, seed_estimate
     from fits.fit import lorenceau_volume
 
     lim = clam3d.detachment_volume(args.contact_angle, args.bond, tolerance=args.tolerance,
-                                   max_time=args.max_time, resolutions=args.resolutions)
+                                   max_time=args.max_time,
+                                   resolutions=args.resolutions or RESOLUTIONS)
     status = _report(lim, args)
     print(f"force balance 4 pi / Bo = {float(lorenceau_volume(args.bond)):.6g}; seed "
           f"correlation 7.98 (cos theta)^0.442 Bo^-1.129 = "
-          f"{7.98 * math.cos(math.radians(args.contact_angle)) ** 0.442 * args.bond ** -1.129:.6g}")
+          f"{seed_estimate(args.contact_angle, args.bond):.6g}")
     return status
 
 
