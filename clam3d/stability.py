@@ -51,9 +51,11 @@ GRID_MODE_VERTICES vertices over less than GRID_MODE_AREA of the surface are rep
 ``grid_modes`` and left out of ``eigenvalues`` and of the verdict.
 
 Solver: shift-invert Lanczos (scipy eigsh) on the bordered system
-[[H - sigma M, b], [b^T, 0]] factorised once by sparse LU (eigenvalues nearest sigma = SIGMA,
-below the spectrum's bottom, come first); the extra constraints M s are added by a Schur
-complement on the same factorisation.
+[[H - sigma M, b], [b^T, 0]] factorised once by sparse LU (eigenvalues nearest sigma, below
+the spectrum's bottom, come first); the extra constraints M s are added by a Schur
+complement on the same factorisation. The shift follows the surface's size (shift_for): a
+large drop's soft modes lie at ~1/R^2, and a fixed shift far below them would leave them
+bunched in the inverted spectrum, for Lanczos to separate slowly.
 """
 
 from dataclasses import dataclass
@@ -73,8 +75,26 @@ DEFAULT_COUNT = 6
 #: (100, 20) barrel's lowest, 0.0399), so a lowest eigenvalue within a few times that of zero
 #: is marginal and needs a finer mesh to decide.
 STABLE_TOL = 1e-3
-#: Shift of the shift-invert iteration [gamma / r^2]: below the eigenvalues of interest.
+#: Shift of the shift-invert iteration [gamma / r^2]: below the eigenvalues of interest; the
+#: most negative one used (shift_for).
 SIGMA = -1.0
+#: ... and nearer zero on a large surface: -SHIFT_MODE / R^2, R = sqrt(area / 4 pi), the
+#: lowest shape mode (l = 2) of a free sphere of the same area lying as far above zero
+#: (shift_for). A large drop's low eigenvalues are ~1/R^2: on the pendant clamshell at
+#: theta 30 deg, Bo 0.0002 (h = 0.4, 9000 to 12000 vertices, R ~ 20) they were 0.0002 to
+#: 0.007, which a shift of -1 inverts to 0.993 to 0.9998; there shift-invert Lanczos took
+#: ~880 iterations a call and 79 % of a detachment point's time (cProfile, 422 s). With a
+#: shift of -0.01 the same eigenvalues (to 5e-15) came 3 to 5 times faster. An eigenvalue far
+#: below the shift, at less than about -(2 SHIFT_MODE + 10) / R^2, may be left out of those
+#: nearest it, as one below about -2 was with the shift of -1: smooth modes reach zero
+#: continuously on a branch, and are seen near it.
+SHIFT_MODE = 4.0
+#: Relative tolerance of the check for modes below those nearest the surface's own shift
+#: (_deeper): Lanczos at SIGMA to this tolerance, loose enough for modes bunched within 1 %
+#: of the inverted spectrum to pass in a few iterations; its values (to about DEEP_TOL x
+#: their distance from SIGMA) are only compared, with a margin of DEEP_MARGIN of them.
+DEEP_TOL = 1e-2
+DEEP_MARGIN = 3.0
 #: A component of gravity (a unit vector) below this, along the fiber or across it, breaks the
 #: translation or the rotation symmetry too little to count.
 AXIAL_TOL = 1e-12
@@ -254,25 +274,11 @@ def stability(mesh, energy, pressure, count=DEFAULT_COUNT, tol=STABLE_TOL, carry
         with_modes, vectors = _dense(dense, areas, volume, wanted)
         kept, kept_vectors = _dense(dense, areas, np.column_stack([volume, images]), computed)
     else:
-        mass = sp.diags(areas, format="csc")
-        lu = factor(sp.bmat([[h - SIGMA * mass, sp.csc_matrix(volume)],
-                           [sp.csc_matrix(volume.T), None]], format="csc"))
-
-        def solve(rhs):  # (H - sigma M)^-1 on the volume-preserving space
-            return lu.solve(np.concatenate([rhs, np.zeros(1)]))[:n]
-
-        with_modes, vectors = _lanczos(h, mass, solve, wanted if modes else computed,
-                                       vectors=True)
-        kept, kept_vectors = with_modes, vectors
-        if modes:
-            z = np.column_stack([solve(c) for c in images.T])
-            schur = images.T @ z
-
-            def solve_kept(rhs):  # ... and M-orthogonal to the symmetry images
-                x = solve(rhs)
-                return x - z @ np.linalg.solve(schur, images.T @ x)
-
-            kept, kept_vectors = _lanczos(h, mass, solve_kept, computed, vectors=True)
+        sigma = shift_for(areas.sum())
+        spectra = _sparse(h, areas, volume, images, wanted, computed, sigma)
+        if sigma > SIGMA and _deeper(h, areas, volume, spectra[0][0]):
+            spectra = _sparse(h, areas, volume, images, wanted, computed, SIGMA)
+        with_modes, vectors, kept, kept_vectors = spectra
     symmetry, overlap = _match(modes, with_modes, vectors, areas)
     smooth, grid = split_grid_modes(kept, kept_vectors, areas)
     if not len(smooth):   # no smooth mode among those computed: no filter to apply
@@ -307,13 +313,59 @@ def split_grid_modes(values, vectors, areas):
     return np.array(smooth), grid
 
 
-def _lanczos(h, mass, solve, count, vectors=False):
-    """The count eigenvalues of (h, mass) nearest SIGMA, ascending, by shift-invert with the
-    given inverse; with their M-normalised eigenvectors when asked."""
+def _shifted_inverse(h, mass, volume, sigma):
+    """rhs -> (H - sigma M)^-1 rhs on the volume-preserving space (the bordered system's LU)."""
+    n = h.shape[0]
+    lu = factor(sp.bmat([[h - sigma * mass, sp.csc_matrix(volume)],
+                         [sp.csc_matrix(volume.T), None]], format="csc"))
+    return lambda rhs: lu.solve(np.concatenate([rhs, np.zeros(1)]))[:n]
+
+
+def _sparse(h, areas, volume, images, wanted, computed, sigma):
+    """(values, vectors) with the symmetry modes left in (``wanted``) and without them
+    (``computed``), by shift-invert Lanczos at ``sigma`` on the volume-preserving space."""
+    mass = sp.diags(areas, format="csc")
+    solve = _shifted_inverse(h, mass, volume, sigma)
+    with_modes, vectors = _lanczos(h, mass, solve, wanted if images.shape[1] else computed,
+                                   sigma, vectors=True)
+    if not images.shape[1]:
+        return with_modes, vectors, with_modes, vectors
+    z = np.column_stack([solve(c) for c in images.T])
+    schur = images.T @ z
+
+    def solve_kept(rhs):  # ... and M-orthogonal to the symmetry images
+        x = solve(rhs)
+        return x - z @ np.linalg.solve(schur, images.T @ x)
+
+    return (with_modes, vectors) + _lanczos(h, mass, solve_kept, computed, sigma, vectors=True)
+
+
+def _deeper(h, areas, volume, lowest):
+    """Whether the eigenvalue nearest SIGMA lies below ``lowest``, the lowest found at the
+    surface's own shift: a mode far below zero (down to 2 SIGMA - lowest, where a shift of
+    SIGMA would find it first), which shift_for's shift may have left out. Found to
+    DEEP_TOL, which modes bunched near zero meet in one Lanczos build; then the spectrum is
+    taken again at SIGMA (stability)."""
+    mass = sp.diags(areas, format="csc")
+    deep = _lanczos(h, mass, _shifted_inverse(h, mass, volume, SIGMA), 1, SIGMA,
+                    tol=DEEP_TOL)[0]
+    margin = DEEP_MARGIN * DEEP_TOL * abs(lowest - SIGMA)
+    return bool(deep[0] < lowest - margin - STABLE_TOL)
+
+
+def shift_for(area):
+    """The shift of the shift-invert iteration for a liquid surface of this area [r^2]:
+    -SHIFT_MODE / R^2 with R = sqrt(area / 4 pi), never below SIGMA [gamma / r^2]."""
+    return max(SIGMA, -SHIFT_MODE * 4.0 * np.pi / float(area))
+
+
+def _lanczos(h, mass, solve, count, sigma, vectors=False, tol=1e-10):
+    """The count eigenvalues of (h, mass) nearest sigma, ascending, by shift-invert with the
+    given inverse of (h - sigma mass); with their M-normalised eigenvectors when asked."""
     n = h.shape[0]
     op = LinearOperator((n, n), matvec=lambda y: solve(np.ravel(y)), dtype=np.float64)
-    out = eigsh(h, k=count, M=mass, sigma=SIGMA, which="LM", OPinv=op,
-                return_eigenvectors=vectors, tol=1e-10)
+    out = eigsh(h, k=count, M=mass, sigma=sigma, which="LM", OPinv=op,
+                return_eigenvectors=vectors, tol=tol)
     if not vectors:
         return np.sort(out), None
     values, vecs = out

@@ -89,6 +89,26 @@ def test_sparse_and_dense_eigenvalues_agree(monkeypatch):
     assert sparse.eigenvalues == pytest.approx(dense.eigenvalues, rel=1e-7, abs=1e-9)
 
 
+def test_sparse_eigenvalues_of_a_large_drop_with_its_own_shift(monkeypatch):
+    # a pendant clamshell of V_R 1000 (h = 0.8, ~1100 vertices): its low eigenvalues are
+    # ~1/R^2, and the shift-invert shift follows its size (shift_for, -0.07 here, not -1).
+    # Lanczos returns the eigenvalues nearest the shift: a shift of +0.2 returns 0.094 to
+    # 0.237 for 0.0016 to 0.128, and a factorisation at another shift than eigsh's wrong
+    # values; either fails the comparison with the dense pencil.
+    scene = clam3d.Scene(1000.0, 60.0, bond=0.001, shape="clamshell")
+    eq = clam3d.solve_mesh(scene, edge_length=0.8)
+    assert eq.converged
+    mesh = Mesh.from_faces(eq.vertices, eq.faces)
+    energy = clam3d.branch.energy_of(scene)
+    sigma = stability_module.shift_for(stability_module.stability_frame(mesh)[4].sum())
+    assert stability_module.SIGMA < sigma < -0.01
+    sparse = stability(mesh, energy, eq.pressure)
+    assert sparse.eigenvalues[0] < -sigma    # the lowest of the drop lie on the shift's scale
+    monkeypatch.setattr(stability_module, "DENSE_BELOW", 10**6)
+    dense = stability(mesh, energy, eq.pressure)
+    assert sparse.eigenvalues == pytest.approx(dense.eigenvalues, rel=1e-7, abs=1e-9)
+
+
 def test_symmetry_modes_are_identified_and_fall_to_zero_with_h():
     # the validation clamshell at Bo = 0: translation and rotation are exact symmetries. On the
     # mesh their eigenvalues (symmetries left in) are O(h^2), not 0. Measured 0.0165 / 0.0044
@@ -266,9 +286,17 @@ def _grid_mode_state():
     return mesh, clam3d.branch.energy_of(scene), float(data["pressure"])
 
 
-def test_a_mode_on_one_vertex_is_a_grid_mode_not_an_instability():
+def test_a_mode_on_one_vertex_is_a_grid_mode_not_an_instability(monkeypatch):
     mesh, energy, pressure = _grid_mode_state()
+    # at the drop's own shift (shift_for) the -2.89 mode lies below the eigenvalues nearest
+    # it and below where the check for deeper modes looks (down to about -2): the same
+    # smooth spectrum and verdict, and no grid mode seen
+    own = stability(mesh, energy, pressure)
+    assert own.grid_modes == () and own.stable is True and 0.2 < own.eigenvalues[0] < 0.35
+    # the filter itself, at the shift of -1, among whose nearest the mode is
+    monkeypatch.setattr(stability_module, "shift_for", lambda area: stability_module.SIGMA)
     st = stability(mesh, energy, pressure)
+    assert st.eigenvalues == pytest.approx(own.eigenvalues, rel=1e-7, abs=1e-9)
     # the -2.89 mode is reported as the grid's, on about one vertex, and the verdict comes
     # from the smooth modes (0.27, 0.44, ...: those of the state before it on the branch,
     # 0.264, 0.435, moved by the step); without the filter the state is "unstable"
@@ -298,3 +326,18 @@ def test_participation_counts_the_vertices_and_the_area_a_mode_lives_on():
     assert covered > 0.9
     smooth, grid = stability_module.split_grid_modes([0.5], np.ones((100, 1)), graded)
     assert list(smooth) == [0.5] and grid == []
+
+
+def test_a_mode_below_the_surfaces_own_shift_is_looked_for_at_the_shift_of_minus_one():
+    # a pencil with the low modes of a large drop (0.0002 to 0.01, bunched for a shift of -1)
+    # and, or not, one far below them at -0.6, outside what the drop's own shift (-0.01)
+    # would find first; the volume constraint on a last, stiff coordinate
+    import scipy.sparse as sp
+
+    values = np.concatenate([np.linspace(2e-4, 1e-2, 30), np.linspace(0.5, 5.0, 169), [50.0]])
+    volume = np.zeros((200, 1))
+    volume[-1] = 1.0
+    areas = np.ones(200)
+    assert not stability_module._deeper(sp.diags(values).tocsc(), areas, volume, 2e-4)
+    values[40] = -0.6
+    assert stability_module._deeper(sp.diags(values).tocsc(), areas, volume, 2e-4)
