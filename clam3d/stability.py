@@ -62,7 +62,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import LinearOperator, eigsh
+from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigsh
 
 from . import _kernels
 from .newton import factor, frame, reduced_gradient, reduced_hessian
@@ -84,10 +84,10 @@ SIGMA = -1.0
 #: theta 30 deg, Bo 0.0002 (h = 0.4, 9000 to 12000 vertices, R ~ 20) they were 0.0002 to
 #: 0.007, which a shift of -1 inverts to 0.993 to 0.9998; there shift-invert Lanczos took
 #: ~880 iterations a call and 79 % of a detachment point's time (cProfile, 422 s). With a
-#: shift of -0.01 the same eigenvalues (to 5e-15) came 3 to 5 times faster. An eigenvalue far
-#: below the shift, at less than about -(2 SHIFT_MODE + 10) / R^2, may be left out of those
-#: nearest it, as one below about -2 was with the shift of -1: smooth modes reach zero
-#: continuously on a branch, and are seen near it.
+#: shift of -0.01 the same eigenvalues (to 5e-15) came 3 to 5 times faster; with the check
+#: below, a call at 9594 vertices took 0.56 s against 1.52 s. A mode far below the
+#: shift's nearest eigenvalues is looked for at SIGMA (_deeper): what is found is what a
+#: shift of SIGMA finds down to about -2 (a mode below that may be left out, as before).
 SHIFT_MODE = 4.0
 #: Relative tolerance of the check for modes below those nearest the surface's own shift
 #: (_deeper): Lanczos at SIGMA to this tolerance, loose enough for modes bunched within 1 %
@@ -347,8 +347,11 @@ def _deeper(h, areas, volume, lowest):
     DEEP_TOL, which modes bunched near zero meet in one Lanczos build; then the spectrum is
     taken again at SIGMA (stability)."""
     mass = sp.diags(areas, format="csc")
-    deep = _lanczos(h, mass, _shifted_inverse(h, mass, volume, SIGMA), 1, SIGMA,
-                    tol=DEEP_TOL)[0]
+    try:
+        deep = _lanczos(h, mass, _shifted_inverse(h, mass, volume, SIGMA), 1, SIGMA,
+                        tol=DEEP_TOL)[0]
+    except ArpackNoConvergence:
+        return True    # undecided: the spectrum at SIGMA, as without the surface's shift
     margin = DEEP_MARGIN * DEEP_TOL * abs(lowest - SIGMA)
     return bool(deep[0] < lowest - margin - STABLE_TOL)
 
