@@ -274,10 +274,14 @@ def stability(mesh, energy, pressure, count=DEFAULT_COUNT, tol=STABLE_TOL, carry
         with_modes, vectors = _dense(dense, areas, volume, wanted)
         kept, kept_vectors = _dense(dense, areas, np.column_stack([volume, images]), computed)
     else:
+        mass = sp.diags(areas, format="csc")
         sigma = shift_for(areas.sum())
-        spectra = _sparse(h, areas, volume, images, wanted, computed, sigma)
-        if sigma > SIGMA and _deeper(h, areas, volume, spectra[0][0]):
-            spectra = _sparse(h, areas, volume, images, wanted, computed, SIGMA)
+        spectra = _sparse(h, mass, _shifted_inverse(h, mass, volume, sigma), images, wanted,
+                          computed, sigma)
+        if sigma > SIGMA:
+            at_sigma = _shifted_inverse(h, mass, volume, SIGMA)    # the check's, reused
+            if _deeper(h, mass, at_sigma, spectra[0][0]):
+                spectra = _sparse(h, mass, at_sigma, images, wanted, computed, SIGMA)
         with_modes, vectors, kept, kept_vectors = spectra
     symmetry, overlap = _match(modes, with_modes, vectors, areas)
     smooth, grid = split_grid_modes(kept, kept_vectors, areas)
@@ -321,11 +325,10 @@ def _shifted_inverse(h, mass, volume, sigma):
     return lambda rhs: lu.solve(np.concatenate([rhs, np.zeros(1)]))[:n]
 
 
-def _sparse(h, areas, volume, images, wanted, computed, sigma):
+def _sparse(h, mass, solve, images, wanted, computed, sigma):
     """(values, vectors) with the symmetry modes left in (``wanted``) and without them
-    (``computed``), by shift-invert Lanczos at ``sigma`` on the volume-preserving space."""
-    mass = sp.diags(areas, format="csc")
-    solve = _shifted_inverse(h, mass, volume, sigma)
+    (``computed``), by shift-invert Lanczos at ``sigma`` on the volume-preserving space
+    (``solve``: _shifted_inverse at ``sigma``)."""
     with_modes, vectors = _lanczos(h, mass, solve, wanted if images.shape[1] else computed,
                                    sigma, vectors=True)
     if not images.shape[1]:
@@ -340,16 +343,14 @@ def _sparse(h, areas, volume, images, wanted, computed, sigma):
     return (with_modes, vectors) + _lanczos(h, mass, solve_kept, computed, sigma, vectors=True)
 
 
-def _deeper(h, areas, volume, lowest):
+def _deeper(h, mass, solve, lowest):
     """Whether the eigenvalue nearest SIGMA lies below ``lowest``, the lowest found at the
     surface's own shift: a mode far below zero (down to 2 SIGMA - lowest, where a shift of
     SIGMA would find it first), which shift_for's shift may have left out. Found to
-    DEEP_TOL, which modes bunched near zero meet in one Lanczos build; then the spectrum is
-    taken again at SIGMA (stability)."""
-    mass = sp.diags(areas, format="csc")
+    DEEP_TOL, which modes bunched near zero meet in one Lanczos build (``solve``:
+    _shifted_inverse at SIGMA); then the spectrum is taken again at SIGMA (stability)."""
     try:
-        deep = _lanczos(h, mass, _shifted_inverse(h, mass, volume, SIGMA), 1, SIGMA,
-                        tol=DEEP_TOL)[0]
+        deep = _lanczos(h, mass, solve, 1, SIGMA, tol=DEEP_TOL)[0]
     except ArpackNoConvergence:
         return True    # undecided: the spectrum at SIGMA, as without the surface's shift
     margin = DEEP_MARGIN * DEEP_TOL * abs(lowest - SIGMA)

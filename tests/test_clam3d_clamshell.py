@@ -337,7 +337,13 @@ def test_a_mode_below_the_surfaces_own_shift_is_looked_for_at_the_shift_of_minus
     values = np.concatenate([np.linspace(2e-4, 1e-2, 30), np.linspace(0.5, 5.0, 169), [50.0]])
     volume = np.zeros((200, 1))
     volume[-1] = 1.0
-    areas = np.ones(200)
-    assert not stability_module._deeper(sp.diags(values).tocsc(), areas, volume, 2e-4)
+    mass = sp.identity(200, format="csc")
+
+    def deeper(values):
+        h = sp.diags(values).tocsc()
+        at_sigma = stability_module._shifted_inverse(h, mass, volume, stability_module.SIGMA)
+        return stability_module._deeper(h, mass, at_sigma, 2e-4)
+
+    assert not deeper(values)
     values[40] = -0.6
-    assert stability_module._deeper(sp.diags(values).tocsc(), areas, volume, 2e-4)
+    assert deeper(values)
